@@ -1,0 +1,78 @@
+// kinemo info FILE [--json]: what a motion file holds.
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "kinemo/core/motion.h"
+
+namespace kinemo::cli {
+namespace {
+
+struct InfoArgs {
+  std::string file;
+  bool json = false;
+  InputOptions input;
+};
+
+int RunInfo(const InfoArgs& args) {
+  const Motion motion = io::ReadMotion(args.file, ToReadOptions(args.input));
+  const auto& layout = motion.layout();
+  const auto missing = motion.MissingPerJoint();
+  const auto bones = ComputeBoneLengthStats(motion);
+  if (args.json) {
+    nlohmann::json j;
+    j["format"] = motion.metadata.source_format;
+    j["layout"] = layout.id();
+    j["joints"] = layout.num_joints();
+    j["frames"] = motion.num_frames();
+    j["rate_hz"] = motion.EstimatedRateHz();
+    j["duration_s"] = motion.duration_s();
+    j["missing"] = motion.CountMissing();
+    j["missing_per_joint"] = nlohmann::json::object();
+    for (int i = 0; i < layout.num_joints(); ++i)
+      if (missing[i] > 0) j["missing_per_joint"][layout.joint_name(i)] = missing[i];
+    j["bones"] = nlohmann::json::array();
+    for (const auto& b : bones)
+      j["bones"].push_back({{"parent", layout.joint_name(b.bone.parent)},
+                            {"child", layout.joint_name(b.bone.child)},
+                            {"mean_m", b.mean_m},
+                            {"cv", b.coefficient_of_variation},
+                            {"samples", b.samples}});
+    const auto& md = motion.metadata;
+    j["metadata"] = {{"subject", md.subject}, {"action", md.action}, {"repetition", md.repetition},
+                     {"label", md.label}, {"source_file", md.source_file}};
+    fmt::print("{}\n", j.dump(2));
+    return kExitOk;
+  }
+  fmt::print("file:      {}\n", args.file);
+  fmt::print("format:    {}\n", motion.metadata.source_format);
+  fmt::print("layout:    {} ({} joints)\n", layout.id(), layout.num_joints());
+  fmt::print("frames:    {}\n", motion.num_frames());
+  fmt::print("rate:      {:.3f} Hz\n", motion.EstimatedRateHz());
+  fmt::print("duration:  {:.3f} s\n", motion.duration_s());
+  fmt::print("missing:   {} of {} joint samples\n", motion.CountMissing(),
+             motion.num_frames() * layout.num_joints());
+  for (int i = 0; i < layout.num_joints(); ++i)
+    if (missing[i] > 0) fmt::print("  {:<20} {} frames missing\n", layout.joint_name(i), missing[i]);
+  const auto& md = motion.metadata;
+  if (!md.subject.empty() || !md.action.empty())
+    fmt::print("metadata:  subject={} action={} repetition={} label={}\n", md.subject, md.action,
+               md.repetition, md.label);
+  fmt::print("bones (parent -> child: mean length, coefficient of variation):\n");
+  for (const auto& b : bones)
+    fmt::print("  {:>18} -> {:<18} {:8.4f} m  cv {:.4f}\n", layout.joint_name(b.bone.parent),
+               layout.joint_name(b.bone.child), b.mean_m, b.coefficient_of_variation);
+  return kExitOk;
+}
+
+const CommandRegistration kRegistration(10, [](CLI::App& app) -> CommandRunner {
+  auto args = std::make_shared<InfoArgs>();
+  auto* cmd = app.add_subcommand("info", "describe a motion file: format, layout, frames, bones");
+  cmd->add_option("FILE", args->file, "motion file or folder")->required();
+  cmd->add_flag("--json", args->json, "machine-readable output");
+  AddInputOptions(cmd, &args->input);
+  return [args] { return RunInfo(*args); };
+});
+
+}  // namespace
+}  // namespace kinemo::cli

@@ -1,0 +1,40 @@
+// The kinemo CLI: argument parsing and printing only; all work is library code.
+// Each subcommand lives in its own cmd_<name>.cc and registers itself here, so adding a
+// command touches no shared file.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "kinemo/io/motion_io.h"
+
+namespace kinemo::cli {
+
+// Exit codes (README.md): 0 success, 1 the job ran but a check failed (e.g. a verdict was
+// asked to be enforced), 2 usage error, 3 unreadable input.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitUsage = 2;
+inline constexpr int kExitBadInput = 3;
+
+// Registers a subcommand: `setup` adds it to the app and returns the function to run.
+using CommandRunner = std::function<int()>;
+using CommandSetup = std::function<CommandRunner(CLI::App& app)>;
+
+struct CommandRegistration {
+  CommandRegistration(int order, CommandSetup setup);
+};
+
+// --layout / --layout-file / --rate options shared by every command that reads motion.
+struct InputOptions {
+  std::string layout_id;
+  std::string layout_file;
+  double rate_hz = 0.0;
+  std::string person = "tracked";
+};
+void AddInputOptions(CLI::App* command, InputOptions* options);
+io::ReadOptions ToReadOptions(const InputOptions& options);
+
+}  // namespace kinemo::cli

@@ -1,0 +1,70 @@
+# Shared build settings for kinemo targets.
+
+function(kinemo_set_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(KINEMO_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+function(kinemo_apply_sanitizers target)
+  if(KINEMO_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                             -fno-sanitize-recover=undefined)
+    target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  endif()
+  if(KINEMO_BUILD_FUZZERS)
+    # Coverage instrumentation for libFuzzer in the libraries the fuzzers call.
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+  endif()
+endfunction()
+
+# kinemo_add_module(NAME SOURCES ... DEPS ...): a module library kinemo_<name>, alias
+# kinemo::<name>, public headers under include/kinemo/<name>/.
+function(kinemo_add_module name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(kinemo_${name} STATIC ${ARG_SOURCES})
+  add_library(kinemo::${name} ALIAS kinemo_${name})
+  target_include_directories(kinemo_${name} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
+  target_link_libraries(kinemo_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  target_compile_features(kinemo_${name} PUBLIC cxx_std_20)
+  set_target_properties(kinemo_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  kinemo_set_warnings(kinemo_${name})
+  kinemo_apply_sanitizers(kinemo_${name})
+endfunction()
+
+# kinemo_add_test(NAME SOURCES ... DEPS ...): a GoogleTest executable registered with CTest.
+function(kinemo_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${name} PRIVATE
+    KINEMO_TEST_DATA_DIR="${KINEMO_DATA_DIR}"
+    KINEMO_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  kinemo_set_warnings(${name})
+  kinemo_apply_sanitizers(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+# kinemo_add_benchmark(MODULE SOURCES ... DEPS ...): <build>/bench/<module>_benchmark.
+function(kinemo_add_benchmark module)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  set(target ${module}_benchmark)
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  target_compile_definitions(${target} PRIVATE KINEMO_TEST_DATA_DIR="${KINEMO_DATA_DIR}")
+  set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  kinemo_set_warnings(${target})
+endfunction()
+
+# kinemo_add_fuzzer(NAME SOURCES ... DEPS ...): a libFuzzer target (clang only).
+function(kinemo_add_fuzzer name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
+endfunction()
