@@ -24,7 +24,12 @@ using CommandRunner = std::function<int()>;
 using CommandSetup = std::function<CommandRunner(CLI::App& app)>;
 
 struct CommandRegistration {
+  // A top-level command (`kinemo info`): `setup` receives the root app.
   CommandRegistration(int order, CommandSetup setup);
+  // A command inside a group (`kinemo experiment optimizers`, `kinemo template build`):
+  // `setup` receives the group's app, which is created on first use. Groups and their
+  // descriptions are listed in main.cc.
+  CommandRegistration(std::string group, int order, CommandSetup setup);
 };
 
 // --layout / --layout-file / --rate options shared by every command that reads motion.

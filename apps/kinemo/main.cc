@@ -9,14 +9,35 @@
 
 namespace kinemo::cli {
 namespace {
-std::multimap<int, CommandSetup>& Commands() {
-  static std::multimap<int, CommandSetup> commands;
+
+struct Registered {
+  std::string group;  // empty: top level
+  CommandSetup setup;
+};
+
+std::multimap<int, Registered>& Commands() {
+  static std::multimap<int, Registered> commands;
   return commands;
 }
+
+// Command groups: name, description, order among the top-level commands.
+struct GroupInfo {
+  const char* name;
+  const char* description;
+};
+constexpr GroupInfo kGroups[] = {
+    {"template", "build and adapt standard-action templates"},
+    {"experiment", "reproducible experiments on real data (results for docs/RESULTS.md)"},
+};
+
 }  // namespace
 
 CommandRegistration::CommandRegistration(int order, CommandSetup setup) {
-  Commands().emplace(order, std::move(setup));
+  Commands().emplace(order, Registered{"", std::move(setup)});
+}
+
+CommandRegistration::CommandRegistration(std::string group, int order, CommandSetup setup) {
+  Commands().emplace(order, Registered{std::move(group), std::move(setup)});
 }
 
 void AddInputOptions(CLI::App* command, InputOptions* options) {
@@ -47,10 +68,24 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", KINEMO_VERSION);
   app.require_subcommand(1);
   std::vector<std::pair<CLI::App*, CommandRunner>> runners;
-  for (auto& [order, setup] : Commands()) {
-    const std::size_t before = app.get_subcommands({}).size();
-    CommandRunner run = setup(app);
-    const auto subs = app.get_subcommands({});
+  std::map<std::string, CLI::App*> groups;
+  for (auto& [order, registered] : Commands()) {
+    CLI::App* parent = &app;
+    if (!registered.group.empty()) {
+      auto it = groups.find(registered.group);
+      if (it == groups.end()) {
+        const char* description = "";
+        for (const auto& g : kGroups)
+          if (registered.group == g.name) description = g.description;
+        CLI::App* group = app.add_subcommand(registered.group, description);
+        group->require_subcommand(1);
+        it = groups.emplace(registered.group, group).first;
+      }
+      parent = it->second;
+    }
+    const std::size_t before = parent->get_subcommands({}).size();
+    CommandRunner run = registered.setup(*parent);
+    const auto subs = parent->get_subcommands({});
     if (subs.size() > before) runners.emplace_back(subs.back(), std::move(run));
   }
   try {
