@@ -5,6 +5,12 @@ function(kinemo_set_warnings target)
   if(KINEMO_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(KINEMO_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12's -Wmaybe-uninitialized gives false positives inside libstdc++ (std::function,
+    # std::regex, std::optional) once ASan instrumentation is on (GCC bug 105562 and kin);
+    # the release build keeps the warning as an error.
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endfunction()
 
 function(kinemo_apply_sanitizers target)
