@@ -1,0 +1,3 @@
+kinemo_add_module(optim
+  SOURCES types.cc levenberg_marquardt.cc
+  DEPS Eigen3::Eigen)
