@@ -39,11 +39,26 @@
 // rejected). With dynamic sizes the callable sizes the outputs itself (resize() is a no-op
 // once the size matches, so only the first solve allocates). With the default Dynamic
 // sizes the types are Eigen::VectorXd / Eigen::MatrixXd.
+//
+// Structured problems (e.g. a kinematic tree, where a joint's residuals depend only on its
+// ancestors' parameters) can skip the dense J^T J by also providing
+//
+//     bool NormalEquations(const ParameterVector& x, double* cost, NormalMatrix* jtj,
+//                          ParameterVector* jtr);
+//
+// writing cost = 1/2 ||r||^2, the LOWER triangle of J^T J (the upper one is ignored) and
+// J^T r. The solver then never asks operator() for a Jacobian (it calls it with a null
+// Jacobian for trial points) and calls NormalEquations once per accepted step. The robust
+// loss must then be kTrivial (the problem weights its own residuals). Measured on this
+// machine (SSE2 build, bench/optim_benchmark): for m = 122, n = 54 the dense rank update
+// takes ~30 us and the 54 x 54 Cholesky ~11-15 us per iteration, so exploiting structure in
+// J^T J is where a fitter's time goes.
 #pragma once
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <concepts>
 #include <functional>
 #include <limits>
 #include <string>
@@ -156,6 +171,14 @@ struct LmSummary {
   std::string BriefReport() const;
 };
 
+// True for problems that supply J^T J and J^T r themselves (see the file comment).
+template <typename Problem, typename ParameterVector, typename NormalMatrix>
+concept ProvidesNormalEquations = requires(Problem& problem, const ParameterVector& x,
+                                           double* cost, NormalMatrix* jtj,
+                                           ParameterVector* jtr) {
+  { problem.NormalEquations(x, cost, jtj, jtr) } -> std::convertible_to<bool>;
+};
+
 template <int kNumResiduals = Eigen::Dynamic, int kNumParameters = Eigen::Dynamic>
 class LevenbergMarquardt {
  public:
@@ -187,7 +210,13 @@ class LevenbergMarquardt {
   bool Evaluate(Problem& problem, const ParameterVector& x, int slot, bool with_jacobian,
                 double* cost);
   void ApplyLoss(int slot, bool with_jacobian, double* cost);
-  void BuildNormalEquations();
+  // Makes jtj_ and gradient_ describe the current point *x; false if the problem's
+  // NormalEquations failed there.
+  template <typename Problem>
+  bool UpdateNormalEquations(Problem& problem, const ParameterVector& x);
+  template <typename Problem>
+  static constexpr bool kHasNormalEquations =
+      ProvidesNormalEquations<std::remove_reference_t<Problem>, ParameterVector, NormalMatrix>;
   double ProjectedGradientMaxNorm(const ParameterVector& x, const Bounds* bounds) const;
   void Finish(TerminationType type, const char* message, double cost,
               std::chrono::steady_clock::time_point start);
@@ -257,6 +286,8 @@ template <int kR, int kP>
 template <typename Problem>
 bool LevenbergMarquardt<kR, kP>::Evaluate(Problem& problem, const ParameterVector& x, int slot,
                                           bool with_jacobian, double* cost) {
+  // Problems with their own normal equations are never asked for a Jacobian.
+  with_jacobian = with_jacobian && !kHasNormalEquations<Problem>;
   ++summary_.residual_evaluations;
   if (with_jacobian) ++summary_.jacobian_evaluations;
   if (!problem(x, &residuals_[slot], with_jacobian ? &jacobian_[slot] : nullptr)) return false;
@@ -294,11 +325,21 @@ void LevenbergMarquardt<kR, kP>::ApplyLoss(int slot, bool with_jacobian, double*
 }
 
 template <int kR, int kP>
-void LevenbergMarquardt<kR, kP>::BuildNormalEquations() {
+template <typename Problem>
+bool LevenbergMarquardt<kR, kP>::UpdateNormalEquations(Problem& problem,
+                                                       const ParameterVector& x) {
+  if constexpr (kHasNormalEquations<Problem>) {
+    ++summary_.residual_evaluations;
+    ++summary_.jacobian_evaluations;
+    double cost = 0.0;
+    return problem.NormalEquations(x, &cost, &jtj_, &gradient_) && gradient_.allFinite() &&
+           jtj_.template triangularView<Eigen::Lower>().toDenseMatrix().allFinite();
+  }
   const JacobianMatrix& jacobian = jacobian_[current_];
   jtj_.setZero();
   jtj_.template selfadjointView<Eigen::Lower>().rankUpdate(jacobian.transpose());
   gradient_.noalias() = jacobian.transpose() * residuals_[current_];
+  return true;
 }
 
 template <int kR, int kP>
@@ -376,7 +417,18 @@ const LmSummary& LevenbergMarquardt<kR, kP>::Solve(Problem&& problem, ParameterV
     return summary_;
   }
   summary_.initial_cost = cost;
-  BuildNormalEquations();
+  if constexpr (kHasNormalEquations<Problem>) {
+    if (options_.loss_type != LossType::kTrivial) {
+      Finish(TerminationType::kInvalidOptions,
+             "a problem with NormalEquations must use loss_type kTrivial", cost, start_time);
+      return summary_;
+    }
+  }
+  if (!UpdateNormalEquations(problem, *x)) {
+    Finish(TerminationType::kEvaluationFailed, "NormalEquations failed at the start point",
+           cost, start_time);
+    return summary_;
+  }
   summary_.gradient_max_norm = ProjectedGradientMaxNorm(*x, bounds);
   if (cost <= options_.absolute_cost_tolerance) {
     Finish(TerminationType::kTargetReached, "cost at or below absolute_cost_tolerance", cost,
@@ -404,7 +456,11 @@ const LmSummary& LevenbergMarquardt<kR, kP>::Solve(Problem&& problem, ParameterV
       break;
     }
     if (!normal_equations_current) {
-      BuildNormalEquations();
+      if (!UpdateNormalEquations(problem, *x)) {
+        Finish(TerminationType::kEvaluationFailed,
+               "NormalEquations failed at an accepted point", cost, start_time);
+        return summary_;
+      }
       summary_.gradient_max_norm = ProjectedGradientMaxNorm(*x, bounds);
       normal_equations_current = true;
       if (summary_.gradient_max_norm <= options_.gradient_tolerance) {
@@ -497,7 +553,7 @@ const LmSummary& LevenbergMarquardt<kR, kP>::Solve(Problem&& problem, ParameterV
         *x = trial_;
         cost = trial_cost;
         current_ = trial_slot;
-        if (!options_.jacobian_with_trial_step) {
+        if (!options_.jacobian_with_trial_step && !kHasNormalEquations<Problem>) {
           double recomputed = 0.0;
           Evaluate(problem, *x, current_, /*with_jacobian=*/true, &recomputed);
         }
@@ -533,10 +589,14 @@ const LmSummary& LevenbergMarquardt<kR, kP>::Solve(Problem&& problem, ParameterV
       break;
     }
   }
-  // The reported gradient and Jacobian belong to the returned x.
+  // Report the gradient at the returned x. J^T r is cheap (no J^T J); a problem with its
+  // own NormalEquations is not re-evaluated, so its reported gradient is from the last
+  // linearisation point.
   if (!normal_equations_current) {
-    BuildNormalEquations();
-    summary_.gradient_max_norm = ProjectedGradientMaxNorm(*x, bounds);
+    if constexpr (!kHasNormalEquations<Problem>) {
+      gradient_.noalias() = jacobian_[current_].transpose() * residuals_[current_];
+      summary_.gradient_max_norm = ProjectedGradientMaxNorm(*x, bounds);
+    }
   }
   return summary_;
 }
