@@ -103,6 +103,14 @@ class IncrementalSubsequenceMatcher {
   // frame, and begin/end keep their stream-wide numbering.
   void ForbidStartsUpToNow();
 
+  // The DP column of the frame just pushed, one entry per template frame i: the cost
+  // U(i, j), the first frame and the length K of that cell's optimal path. Open-end
+  // matching reads where in the template the stream currently is (argmin_i U(i,j) / K),
+  // e.g. the live repetition progress of the stream module. Empty before the first Push.
+  const std::vector<double>& column_costs() const { return cost_; }
+  const std::vector<std::int64_t>& column_begins() const { return begin_; }
+  const std::vector<int>& column_lengths() const { return length_; }
+
   int template_length() const { return static_cast<int>(template_.rows()); }
   int dimensions() const { return static_cast<int>(template_.cols()); }
   std::int64_t frames_pushed() const { return frames_pushed_; }
