@@ -64,10 +64,17 @@ enum class DbaInitialization {
   kFirst,   // sequences[0]
 };
 
+// DtwOptions with squared Euclidean local distance (DBA's natural cost, see DbaOptions).
+inline DtwOptions SquaredEuclideanDtwOptions() {
+  DtwOptions options;
+  options.distance = LocalDistance::kSquaredEuclidean;
+  return options;
+}
+
 struct DbaOptions {
   // Alignment. DBA minimises the sum of squared-Euclidean DTW costs (the mean is the
   // barycenter of squared distances), so squared Euclidean is the default here.
-  DtwOptions dtw = {.distance = LocalDistance::kSquaredEuclidean};
+  DtwOptions dtw = SquaredEuclideanDtwOptions();
   DbaInitialization initialization = DbaInitialization::kMedoid;
   // Length of the average = length of the initial sequence.
   int max_iterations = 10;  // Petitjean et al. report convergence within ~10 iterations
