@@ -1,0 +1,168 @@
+// Live streaming session: one performer doing one exercise, fed one frame at a time.
+//
+// Per pushed frame (3D joints in a registered layout, metres, +Y up, confidence 0 =
+// missing) the session returns, for that same frame:
+//   - the fitted skeleton (online fitter of the `fit` module, warm-started from the
+//     previous frame; fixed bone lengths once estimated, METHOD.md step 3),
+//   - the current joint-angle values of the exercise's template (eval features, smoothed
+//     with the One Euro filter of the `signal` module, Casiez et al. CHI 2012),
+//   - the progress through the current repetition (where the live angles sit on the
+//     template's time axis, from the incremental subsequence DTW of the `dtw` module),
+//   - events: repetition started / ended (with its score, verdict and feedback, eq. 13
+//     scoring of the `eval` module on the segment), tracking lost / recovered.
+//
+// Latency: results are causal; a repetition end is reported `end_confirm_frames` frames
+// (SessionOptions) after the frame where it ends, because the end of a match is only
+// known once the distance stops improving. Nothing else looks ahead.
+//
+// Thread safety: a Session is not thread-safe (callers serialise Push per session, as the
+// server does with one mutex per session); different sessions share nothing mutable and
+// can run on different threads. The template is shared read-only.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "kinemo/core/layout.h"
+
+namespace kinemo::eval {
+struct MotionTemplate;
+}
+
+namespace kinemo::stream {
+
+struct SessionOptions {
+  // A frame is "tracked" when at least this fraction of the template's angle inputs
+  // (the joints its angles need) are visible. Below it the frame produces no angles and,
+  // after `lost_after_frames` such frames in a row, a tracking-lost event. 1.0 = every
+  // joint; the default tolerates one of a few joints flickering (Kinect self-occlusion).
+  double min_visible_fraction = 0.75;
+  // Consecutive untracked frames before "tracking_lost" (5 frames = 1/6 s at 30 Hz: short
+  // flicker is bridged by the filter, longer gaps are reported).
+  int lost_after_frames = 5;
+  // One Euro filter on the angle series (Casiez et al. 2012, their recommended starting
+  // point for slow human motion: min cutoff 1 Hz, beta small). Cut-off in Hz, beta in
+  // s/rad-ish units of the derivative cutoff rule.
+  bool smooth_angles = true;
+  double one_euro_min_cutoff_hz = 1.0;
+  double one_euro_beta = 0.05;
+  double one_euro_derivative_cutoff_hz = 1.0;
+  // Run the online skeleton fitter on every frame (METHOD.md step 3). Off: angles come
+  // from the raw joints (useful for already-clean optical mocap).
+  bool fit_skeleton = true;
+  // Frames used to estimate the subject's bone lengths before the fitter starts (the
+  // fitter needs fixed lengths; median over the first confident frames). 15 = 0.5 s.
+  int bone_length_frames = 15;
+  // Repetition segmentation: a match of the template ending at frame t is accepted when
+  // its path-normalised distance (eq. 13 form, over all angles) is below
+  // `match_threshold_factor` x the template's verdict threshold, and no better match
+  // ending later appears within `end_confirm_frames` frames.
+  double match_threshold_factor = 3.0;
+  int end_confirm_frames = 10;
+  // A repetition must last at least this fraction of the template's duration and at most
+  // this multiple of it (people do move slower or faster than the template).
+  double min_duration_fraction = 0.4;
+  double max_duration_factor = 2.5;
+  // Frames older than this many template lengths are forgotten (bounded memory for
+  // sessions that run for hours).
+  double history_template_lengths = 4.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+// One joint frame as pushed by a client.
+struct FrameInput {
+  double time_s = 0.0;
+  Eigen::Matrix3Xd positions;    // 3 x num_joints of the session's layout, metres
+  Eigen::VectorXd confidences;   // num_joints in [0, 1]; 0 = missing (position ignored)
+};
+
+enum class Verdict { kStandard, kNotStandard };
+std::string_view ToString(Verdict verdict);  // "standard" / "not_standard"
+
+struct RepetitionResult {
+  int index = 0;           // 1-based
+  int start_frame = 0;     // session frame indices, inclusive
+  int end_frame = 0;
+  double start_time_s = 0.0;
+  double end_time_s = 0.0;
+  double score = 0.0;      // eq. 13 DTW value against the template
+  double threshold = 0.0;  // the template's omega
+  Verdict verdict = Verdict::kNotStandard;
+  std::vector<std::string> feedback;  // human-readable, most important first
+};
+
+enum class EventType { kRepetitionStarted, kRepetitionEnded, kTrackingLost, kTrackingRecovered };
+std::string_view ToString(EventType type);  // "repetition_started", ...
+
+struct Event {
+  EventType type = EventType::kRepetitionStarted;
+  int frame = 0;          // the frame the event refers to (may precede the current one)
+  double time_s = 0.0;
+  std::optional<RepetitionResult> repetition;  // for kRepetitionEnded
+};
+
+struct FrameResult {
+  int frame = 0;           // 0-based index of this frame in the session
+  double time_s = 0.0;
+  bool tracked = false;    // enough joints to compute the angles
+  // Fitted (or, without fitting or before the bone lengths are known, the input) joints
+  // in output_layout(); NaN for joints nothing could place.
+  Eigen::Matrix3Xd joints;
+  // Current angle values in degrees, in the order of Session::angle_names(); NaN when
+  // not tracked.
+  std::vector<double> angles_deg;
+  // Position on the template's time axis of the best match ending at this frame, in
+  // [0, 1]; nullopt when no match is under way.
+  std::optional<double> progress;
+  int repetitions = 0;     // repetitions completed so far
+  std::vector<Event> events;
+  double fit_residual_m = 0.0;  // RMS joint residual of the fit (0 without fitting)
+};
+
+struct SessionSummary {
+  std::string action;
+  std::string layout;
+  int frames = 0;
+  int tracked_frames = 0;
+  std::vector<RepetitionResult> repetitions;
+};
+
+class Session {
+ public:
+  // `exercise_template` is shared read-only; `layout` is the layout of pushed frames.
+  // Throws InvalidArgument when the options are invalid or the layout lacks a joint the
+  // template's angles need.
+  Session(std::shared_ptr<const eval::MotionTemplate> exercise_template, LayoutPtr layout,
+          const SessionOptions& options = {});
+  ~Session();
+  Session(Session&&) noexcept;
+  Session& operator=(Session&&) noexcept;
+
+  // Processes one frame. Throws InvalidArgument on wrong sizes, non-finite visible
+  // positions, confidences outside [0, 1] or a time not after the previous frame's.
+  FrameResult Push(const FrameInput& frame);
+
+  // Ends the stream: a repetition still waiting for its end confirmation is closed and
+  // returned as events (e.g. when a recording is replayed to its end).
+  std::vector<Event> Finish();
+
+  const std::vector<std::string>& angle_names() const;
+  // The layout of pushed frames, and of FrameResult::joints: the same, except for
+  // layouts whose root is not the pelvis (e.g. mediapipe33, rooted at the nose), which
+  // are fitted and returned as the core16 skeleton (fit::ModelSkeleton::kAuto).
+  const SkeletonLayout& layout() const;
+  const SkeletonLayout& output_layout() const;
+  SessionSummary Summary() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace kinemo::stream

@@ -1,0 +1,4 @@
+kinemo_add_module(stream
+  SOURCES session.cc
+  DEPS kinemo::core kinemo::eval kinemo::fit kinemo::signal kinemo::dtw
+  PRIVATE_DEPS fmt::fmt)

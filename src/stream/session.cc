@@ -1,0 +1,538 @@
+#include "kinemo/stream/session.h"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <optional>
+
+#include <fmt/format.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/core/motion.h"
+#include "kinemo/dtw/subsequence.h"
+#include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/features.h"
+#include "kinemo/eval/template.h"
+#include "kinemo/fit/fitter.h"
+#include "kinemo/fit/kinematic_model.h"
+#include "kinemo/signal/filters.h"
+
+namespace kinemo::stream {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Attempts at estimating bone lengths before giving up on fitting (each after another
+// `bone_length_frames` frames): a performer who stays half out of view for that long
+// gets raw joints rather than a skeleton built on a guess.
+constexpr int kMaxModelAttempts = 10;
+// Progress above which a repetition counts as started (the performer has left the
+// template's starting pose by a tenth of the movement).
+constexpr double kStartedProgress = 0.1;
+// Keeps the band normalisation finite for a template angle that never moves.
+constexpr double kMinBandDeg = 1e-3;
+
+bool Fail(std::string* error, const std::string& message) {
+  if (error) *error = message;
+  return false;
+}
+
+// A frame kept for scoring repetitions at their end.
+struct HistoryFrame {
+  int frame = 0;
+  double time_s = 0.0;
+  Eigen::Matrix3Xd joints;       // output layout; NaN = missing
+  Eigen::VectorXd confidences;   // output layout; 0 = missing
+};
+
+// One sample of the angle stream on the template's uniform time grid (spec rate).
+struct GridSample {
+  std::int64_t index = 0;  // grid index since the session start
+  double time_s = 0.0;
+  Eigen::VectorXd degrees;
+};
+
+struct Candidate {
+  std::int64_t begin = 0, end = 0;  // grid indices
+  double normalized_distance = 0.0;
+};
+
+}  // namespace
+
+std::string_view ToString(Verdict verdict) {
+  return verdict == Verdict::kStandard ? "standard" : "not_standard";
+}
+
+std::string_view ToString(EventType type) {
+  switch (type) {
+    case EventType::kRepetitionStarted: return "repetition_started";
+    case EventType::kRepetitionEnded: return "repetition_ended";
+    case EventType::kTrackingLost: return "tracking_lost";
+    case EventType::kTrackingRecovered: return "tracking_recovered";
+  }
+  return "unknown";
+}
+
+bool SessionOptions::IsValid(std::string* error) const {
+  if (!(min_visible_fraction > 0.0 && min_visible_fraction <= 1.0))
+    return Fail(error, "min_visible_fraction must be in (0, 1]");
+  if (lost_after_frames < 1) return Fail(error, "lost_after_frames must be >= 1");
+  if (!(one_euro_min_cutoff_hz > 0.0) || !(one_euro_beta >= 0.0) ||
+      !(one_euro_derivative_cutoff_hz > 0.0))
+    return Fail(error, "One Euro settings: cutoffs must be > 0 and beta >= 0");
+  if (bone_length_frames < 1) return Fail(error, "bone_length_frames must be >= 1");
+  if (!(match_threshold_factor > 0.0)) return Fail(error, "match_threshold_factor must be > 0");
+  if (end_confirm_frames < 0) return Fail(error, "end_confirm_frames must be >= 0");
+  if (!(min_duration_fraction > 0.0) || !(max_duration_factor > min_duration_fraction))
+    return Fail(error, "need 0 < min_duration_fraction < max_duration_factor");
+  if (!(history_template_lengths >= max_duration_factor))
+    return Fail(error, "history_template_lengths must be >= max_duration_factor (a repetition "
+                       "must fit in the history to be scored)");
+  return true;
+}
+
+struct Session::Impl {
+  Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr input_layout,
+       const SessionOptions& session_options);
+
+  FrameResult Push(const FrameInput& input);
+  std::vector<Event> Finish();
+
+  // Steps of Push.
+  void Validate(const FrameInput& input) const;
+  void Fit(const FrameInput& input, FrameResult* result);
+  void TryBuildModel();
+  bool ComputeAngles(const Eigen::Matrix3Xd& joints, const Eigen::VectorXd& confidences,
+                     Eigen::VectorXd* degrees);
+  void FeedGrid(double time_s, const Eigen::VectorXd& degrees, FrameResult* result);
+  void MatchSample(const GridSample& sample, bool live, FrameResult* result);
+  void Accept(const Candidate& candidate, std::vector<Event>* events);
+  void UpdateProgress(FrameResult* result);
+  void TrimHistory(double now_s);
+
+  std::shared_ptr<const eval::MotionTemplate> tmpl;
+  LayoutPtr layout;         // of pushed frames
+  LayoutPtr output_layout;  // of fitted joints
+  bool to_core = false;     // input converted to core16 before fitting
+  SessionOptions options;
+  std::vector<std::string> angle_names;
+  std::vector<int> needed_joints;  // input-layout joints the angles need
+
+  // Fitting.
+  Motion length_buffer;  // first frames (output layout) for bone lengths
+  int model_attempts = 0;
+  std::optional<fit::FrameFitter> fitter;
+
+  // Angles.
+  std::optional<signal::OneEuroFilter> filter;
+  Eigen::VectorXd last_degrees;  // unwrapped, unfiltered; empty before the first
+  eval::AngleFeatureOptions angle_options;
+  Motion angle_frame;  // one-frame scratch motion for eval::ComputeAngles
+
+  // The template's time grid and the matcher on it.
+  double grid_dt_s = 0.0;
+  std::int64_t next_grid = 0;
+  double grid_origin_s = 0.0;
+  std::optional<double> previous_time_s;          // of the previous frame
+  std::optional<double> previous_tracked_time_s;  // of the previous tracked frame
+  Eigen::VectorXd previous_degrees;  // filtered, at previous_tracked_time_s
+  std::optional<dtw::IncrementalSubsequenceMatcher> matcher;
+  std::int64_t matcher_base = 0;  // grid index of the matcher's frame 0
+  std::deque<GridSample> grid_history;
+  std::optional<Candidate> candidate;
+  double accept_distance = 0.0;
+  int min_match_samples = 1, max_match_samples = 1;
+  std::optional<double> progress;
+  bool repetition_open = false;  // a "started" event was sent for the coming repetition
+  std::int64_t last_accepted_end = -1;
+
+  // History and state.
+  std::deque<HistoryFrame> history;
+  int frames = 0, tracked_frames = 0;
+  int untracked_run = 0;
+  bool lost = false;
+  std::vector<RepetitionResult> repetitions;
+};
+
+Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr input_layout,
+                    const SessionOptions& session_options)
+    : tmpl(std::move(t)), layout(std::move(input_layout)), options(session_options) {
+  if (!tmpl) throw InvalidArgument("stream session: no template");
+  if (!layout) throw InvalidArgument("stream session: no layout");
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("stream session options: " + error);
+  if (tmpl->num_frames() < 2 || tmpl->num_angles() < 1)
+    throw InvalidArgument(fmt::format("stream session: template '{}' has {} frames and {} "
+                                      "angles; it cannot be matched",
+                                      tmpl->spec.id, tmpl->num_frames(), tmpl->num_angles()));
+  angle_names = tmpl->angles;
+
+  // Which input joints the angles need (to tell tracked from untracked frames), and a
+  // clear error now when the layout cannot provide them.
+  std::vector<bool> needed(layout->num_joints(), false);
+  for (const auto& info : eval::AngleCatalogue()) {
+    if (std::find(angle_names.begin(), angle_names.end(), info.name) == angle_names.end())
+      continue;
+    for (const CoreJoint joint : info.joints) {
+      const CoreJointSource& source = layout->core(joint);
+      if (!source.available())
+        throw InvalidArgument(fmt::format("layout {} has no {} joint, which angle {} of action "
+                                          "'{}' needs",
+                                          layout->id(), ToString(joint), info.name, tmpl->spec.id));
+      needed[source.joint_a] = true;
+      if (source.is_midpoint()) needed[source.joint_b] = true;
+    }
+  }
+  for (int j = 0; j < layout->num_joints(); ++j)
+    if (needed[j]) needed_joints.push_back(j);
+
+  // The fitted tree: the input layout when it is rooted at its pelvis, else core16 (as
+  // fit::ModelSkeleton::kAuto decides for whole recordings).
+  const CoreJointSource& pelvis = layout->core(CoreJoint::kPelvis);
+  to_core = !(pelvis.available() && !pelvis.is_midpoint() && pelvis.joint_a == layout->root());
+  output_layout = to_core ? CoreLayout() : layout;
+  length_buffer = Motion(output_layout);
+  angle_frame = Motion(output_layout);
+
+  if (options.smooth_angles) {
+    signal::OneEuroOptions one_euro;
+    one_euro.min_cutoff_hz = options.one_euro_min_cutoff_hz;
+    one_euro.beta = options.one_euro_beta;
+    one_euro.derivative_cutoff_hz = options.one_euro_derivative_cutoff_hz;
+    filter.emplace(tmpl->num_angles(), one_euro);
+  }
+
+  // The matcher works in band units: each angle's deviation is divided by the template's
+  // mean tolerance band for it and weighted by the template's alignment weight (the
+  // weights eval uses for its shared warping path), normalised to sum 1. A per-frame
+  // distance of 1 is then "one band off, on average over the weighted angles", which
+  // makes match_threshold_factor independent of the exercise's range of motion.
+  const int d = tmpl->num_angles();
+  Eigen::VectorXd weights = Eigen::VectorXd::Ones(d);
+  if (tmpl->alignment_weights.size() == d && tmpl->alignment_weights.sum() > 0.0)
+    weights = tmpl->alignment_weights.cwiseMax(0.0);
+  weights /= weights.sum();
+  for (int a = 0; a < d; ++a) {
+    const double band = std::max(kMinBandDeg, tmpl->band_deg.col(a).mean());
+    weights[a] /= band * band;
+  }
+  dtw::SubsequenceOptions match_options;
+  match_options.distance = dtw::LocalDistance::kEuclidean;
+  match_options.dimension_weights = weights;
+  matcher.emplace(tmpl->mean_deg, match_options);
+  accept_distance = options.match_threshold_factor;
+
+  const double rate_hz = tmpl->spec.rate_hz;
+  grid_dt_s = 1.0 / rate_hz;
+  const double typical = tmpl->typical_frames > 0 ? tmpl->typical_frames : tmpl->num_frames();
+  min_match_samples = std::max(2, static_cast<int>(std::ceil(options.min_duration_fraction * typical)));
+  max_match_samples = static_cast<int>(std::ceil(options.max_duration_factor * typical));
+}
+
+void Session::Impl::Validate(const FrameInput& input) const {
+  const int n = layout->num_joints();
+  if (input.positions.cols() != n || input.confidences.size() != n)
+    throw InvalidArgument(fmt::format("frame {}: {} positions and {} confidences, layout {} has "
+                                      "{} joints",
+                                      frames, input.positions.cols(), input.confidences.size(),
+                                      layout->id(), n));
+  if (!std::isfinite(input.time_s))
+    throw InvalidArgument(fmt::format("frame {}: time is not a finite number", frames));
+  if (previous_time_s && !(input.time_s > *previous_time_s))
+    throw InvalidArgument(fmt::format("frame {}: time {} s is not after the previous frame's {} s",
+                                      frames, input.time_s, *previous_time_s));
+  for (int j = 0; j < n; ++j) {
+    const double c = input.confidences[j];
+    if (!(c >= 0.0 && c <= 1.0))
+      throw InvalidArgument(fmt::format("frame {}: joint {} ({}) confidence {} outside [0, 1]",
+                                        frames, j, layout->joint_name(j), c));
+    if (c > 0.0 && !input.positions.col(j).allFinite())
+      throw InvalidArgument(fmt::format("frame {}: joint {} ({}) is visible but its position is "
+                                        "not finite",
+                                        frames, j, layout->joint_name(j)));
+  }
+}
+
+void Session::Impl::TryBuildModel() {
+  ++model_attempts;
+  try {
+    fit::KinematicModel model = fit::BuildKinematicModel(length_buffer);
+    fit::FitOptions fit_options;
+    fitter.emplace(std::make_shared<const fit::KinematicModel>(std::move(model)), fit_options);
+    length_buffer = Motion(output_layout);  // no longer needed
+  } catch (const InvalidArgument&) {
+    // Too few confident frames for some bone: keep collecting (see kMaxModelAttempts).
+    if (model_attempts >= kMaxModelAttempts) length_buffer = Motion(output_layout);
+  }
+}
+
+void Session::Impl::Fit(const FrameInput& input, FrameResult* result) {
+  // The frame in the output layout (core16 conversion where needed).
+  Eigen::Matrix3Xd observed = input.positions;
+  Eigen::VectorXd confidences = input.confidences;
+  for (int j = 0; j < confidences.size(); ++j)
+    if (confidences[j] <= 0.0) observed.col(j).setConstant(kNaN);
+  if (to_core) {
+    Motion one(layout);
+    one.AppendFrame(observed, confidences, 0.0);
+    const Motion core = ToCoreLayout(one);
+    observed = core.frame(0);
+    confidences = core.frame_confidences(0);
+  }
+  result->joints = observed;
+  result->fit_residual_m = 0.0;
+  if (!options.fit_skeleton) return;
+  if (!fitter) {
+    if (model_attempts < kMaxModelAttempts) {
+      length_buffer.AppendFrame(observed, confidences, input.time_s);
+      if (length_buffer.num_frames() % options.bone_length_frames == 0) TryBuildModel();
+    }
+    if (!fitter) return;
+  }
+  fit::FrameObservation observation;
+  observation.positions = &observed;
+  observation.confidences = &confidences;
+  const fit::FrameFitSummary& summary = fitter->FitNext(observation);
+  if (!summary.fitted()) return;  // raw joints for this frame
+  const fit::FkResult& fk = fitter->fk();
+  for (int j = 0; j < result->joints.cols(); ++j) result->joints.col(j) = fk.position[j];
+  result->fit_residual_m = summary.rms_residual_m;
+}
+
+bool Session::Impl::ComputeAngles(const Eigen::Matrix3Xd& joints,
+                                  const Eigen::VectorXd& confidences, Eigen::VectorXd* degrees) {
+  angle_frame = Motion(output_layout);
+  angle_frame.AppendFrame(joints, confidences, 0.0);
+  const eval::AngleSeries series = eval::ComputeAngles(angle_frame, angle_names, angle_options);
+  *degrees = series.degrees.row(0).transpose();
+  if (!degrees->allFinite()) return false;
+  // Planar angles come in (-180, 180]; keep each continuous with the previous frame (or,
+  // at the start, nearest to the template's first frame), as eval unwraps whole series.
+  for (int a = 0; a < degrees->size(); ++a) {
+    const double reference = last_degrees.size() ? last_degrees[a] : tmpl->mean_deg(0, a);
+    (*degrees)[a] += 360.0 * std::round((reference - (*degrees)[a]) / 360.0);
+  }
+  last_degrees = *degrees;
+  return true;
+}
+
+FrameResult Session::Impl::Push(const FrameInput& input) {
+  Validate(input);
+  FrameResult result;
+  result.frame = frames;
+  result.time_s = input.time_s;
+  Fit(input, &result);
+
+  // Tracked: enough of the joints the angles need are visible in the input.
+  int visible = 0;
+  for (const int j : needed_joints) visible += input.confidences[j] > 0.0;
+  const bool enough = needed_joints.empty() ||
+                      visible >= options.min_visible_fraction * needed_joints.size();
+  // Confidences of the output joints: the input's (fitted positions of unobserved joints
+  // are shown but not scored, so eval's confidence-aware scoring still sees them missing).
+  Eigen::VectorXd confidences;
+  if (to_core) {
+    Motion one(layout);
+    Eigen::Matrix3Xd masked = input.positions;
+    for (int j = 0; j < masked.cols(); ++j)
+      if (input.confidences[j] <= 0.0) masked.col(j).setConstant(kNaN);
+    one.AppendFrame(masked, input.confidences, 0.0);
+    confidences = ToCoreLayout(one).frame_confidences(0);
+  } else {
+    confidences = input.confidences;
+  }
+  Eigen::Matrix3Xd scored_joints = result.joints;
+  for (int j = 0; j < scored_joints.cols(); ++j)
+    if (confidences[j] <= 0.0 || !scored_joints.col(j).allFinite()) {
+      scored_joints.col(j).setConstant(kNaN);
+      confidences[j] = 0.0;
+    }
+
+  Eigen::VectorXd degrees;
+  result.tracked = enough && ComputeAngles(scored_joints, confidences, &degrees);
+  if (result.tracked) {
+    if (filter) degrees = filter->Filter(degrees, input.time_s);
+    result.angles_deg.assign(degrees.data(), degrees.data() + degrees.size());
+    ++tracked_frames;
+    untracked_run = 0;
+    if (lost) {
+      lost = false;
+      result.events.push_back({EventType::kTrackingRecovered, frames, input.time_s, std::nullopt});
+    }
+    FeedGrid(input.time_s, degrees, &result);
+  } else {
+    result.angles_deg.assign(angle_names.size(), kNaN);
+    if (++untracked_run == options.lost_after_frames) {
+      lost = true;
+      result.events.push_back({EventType::kTrackingLost, frames, input.time_s, std::nullopt});
+    }
+  }
+  result.progress = progress;
+
+  history.push_back({frames, input.time_s, std::move(scored_joints), std::move(confidences)});
+  TrimHistory(input.time_s);
+  previous_time_s = input.time_s;
+  ++frames;
+  result.repetitions = static_cast<int>(repetitions.size());
+  return result;
+}
+
+void Session::Impl::FeedGrid(double time_s, const Eigen::VectorXd& degrees, FrameResult* result) {
+  // Linear interpolation of the (filtered) angles onto the template's uniform time grid,
+  // so the matcher sees the template's rate whatever the camera delivers. A gap in
+  // tracking restarts the grid at the next tracked frame (no interpolation across it).
+  const bool contiguous =
+      previous_tracked_time_s &&
+      time_s - *previous_tracked_time_s <= options.lost_after_frames * grid_dt_s;
+  if (!contiguous) {
+    grid_origin_s = time_s - next_grid * grid_dt_s;
+    GridSample sample{next_grid++, time_s, degrees};
+    MatchSample(sample, true, result);
+  } else {
+    while (grid_origin_s + next_grid * grid_dt_s <= time_s) {
+      const double t = grid_origin_s + next_grid * grid_dt_s;
+      const double w =
+          (t - *previous_tracked_time_s) / (time_s - *previous_tracked_time_s);
+      GridSample sample{next_grid++, t, (1.0 - w) * previous_degrees + w * degrees};
+      MatchSample(sample, true, result);
+    }
+  }
+  previous_degrees = degrees;
+  previous_tracked_time_s = time_s;
+}
+
+void Session::Impl::MatchSample(const GridSample& sample, bool live, FrameResult* result) {
+  if (live) {
+    grid_history.push_back(sample);
+    while (!grid_history.empty() &&
+           grid_history.front().index < sample.index - 2 * max_match_samples)
+      grid_history.pop_front();
+  }
+  const dtw::StreamingMatch match = matcher->Push(sample.degrees);
+  const std::int64_t begin = matcher_base + match.begin;
+  const std::int64_t end = matcher_base + match.end;
+  const std::int64_t length = end - begin + 1;
+  if (std::isfinite(match.normalized_distance) && match.normalized_distance <= accept_distance &&
+      length >= min_match_samples && length <= max_match_samples &&
+      (!candidate || match.normalized_distance < candidate->normalized_distance))
+    candidate = Candidate{begin, end, match.normalized_distance};
+  if (!live) return;
+  UpdateProgress(result);
+  if (!repetition_open && progress && *progress >= kStartedProgress) {
+    repetition_open = true;
+    result->events.push_back({EventType::kRepetitionStarted, frames, sample.time_s, std::nullopt});
+  }
+  // SPRING-style report (Sakurai et al. 2007): a candidate is final once no better match
+  // has ended within end_confirm_frames grid samples after it.
+  if (candidate && sample.index - candidate->end >= options.end_confirm_frames)
+    Accept(*candidate, &result->events);
+}
+
+void Session::Impl::UpdateProgress(FrameResult* /*result*/) {
+  // Open-end DTW: the template frame i whose prefix best explains the stream so far
+  // (lowest path-normalised cost U(i, now) / K) is where the performer is in the movement.
+  const auto& costs = matcher->column_costs();
+  const auto& lengths = matcher->column_lengths();
+  int best = -1;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < costs.size(); ++i) {
+    if (!std::isfinite(costs[i]) || lengths[i] <= 0) continue;
+    const double normalized = costs[i] / lengths[i];
+    if (normalized < best_cost) best_cost = normalized, best = static_cast<int>(i);
+  }
+  if (best < 0) {
+    progress.reset();
+    return;
+  }
+  progress = static_cast<double>(best) / (tmpl->num_frames() - 1);
+}
+
+void Session::Impl::Accept(const Candidate& accepted, std::vector<Event>* events) {
+  candidate.reset();
+  // Grid indices -> times -> session frames.
+  double begin_t = kNaN, end_t = kNaN;
+  for (const auto& s : grid_history) {
+    if (s.index == accepted.begin) begin_t = s.time_s;
+    if (s.index == accepted.end) end_t = s.time_s;
+  }
+  // Later matches must start after this one: restart the matcher just after its end and
+  // replay the grid samples that followed it (they may be the next repetition's start).
+  matcher->Reset();
+  matcher_base = accepted.end + 1;
+  last_accepted_end = accepted.end;
+  std::vector<GridSample> replay;
+  for (const auto& s : grid_history)
+    if (s.index > accepted.end) replay.push_back(s);
+  FrameResult unused;
+  for (const auto& s : replay) MatchSample(s, false, &unused);
+
+  RepetitionResult rep;
+  rep.index = static_cast<int>(repetitions.size()) + 1;
+  Motion segment(output_layout, tmpl->spec.rate_hz);
+  for (const auto& h : history) {
+    if (!(h.time_s >= begin_t - 0.5 * grid_dt_s && h.time_s <= end_t + 0.5 * grid_dt_s)) continue;
+    if (segment.empty()) rep.start_frame = h.frame, rep.start_time_s = h.time_s;
+    rep.end_frame = h.frame;
+    rep.end_time_s = h.time_s;
+    segment.AppendFrame(h.joints, h.confidences, h.time_s);
+  }
+  segment.metadata.action = tmpl->spec.id;
+  segment.metadata.source_file = fmt::format("live repetition {}", rep.index);
+  if (segment.num_frames() < 3) return;  // nothing to score (history already trimmed)
+  try {
+    const eval::Evaluation evaluation = eval::Evaluate(*tmpl, segment);
+    rep.score = evaluation.score;
+    rep.threshold = evaluation.threshold;
+    rep.verdict = evaluation.standard ? Verdict::kStandard : Verdict::kNotStandard;
+    rep.feedback = evaluation.feedback;
+    for (const auto& w : evaluation.warnings) rep.feedback.push_back(w);
+  } catch (const Error& e) {
+    // Counted (it was performed) but not judged: say why instead of inventing a score.
+    rep.score = kNaN;
+    rep.threshold = tmpl->active_model().omega;
+    rep.verdict = Verdict::kNotStandard;
+    rep.feedback = {std::string("could not be scored: ") + e.what()};
+  }
+  if (!repetition_open)
+    events->push_back({EventType::kRepetitionStarted, rep.start_frame, rep.start_time_s, std::nullopt});
+  repetition_open = false;
+  events->push_back({EventType::kRepetitionEnded, rep.end_frame, rep.end_time_s, rep});
+  repetitions.push_back(std::move(rep));
+}
+
+void Session::Impl::TrimHistory(double now_s) {
+  const double keep_s = options.history_template_lengths * tmpl->num_frames() * grid_dt_s;
+  while (!history.empty() && history.front().time_s < now_s - keep_s) history.pop_front();
+}
+
+std::vector<Event> Session::Impl::Finish() {
+  std::vector<Event> events;
+  if (candidate) Accept(*candidate, &events);
+  return events;
+}
+
+Session::Session(std::shared_ptr<const eval::MotionTemplate> exercise_template, LayoutPtr layout,
+                 const SessionOptions& options)
+    : impl_(std::make_unique<Impl>(std::move(exercise_template), std::move(layout), options)) {}
+Session::~Session() = default;
+Session::Session(Session&&) noexcept = default;
+Session& Session::operator=(Session&&) noexcept = default;
+
+FrameResult Session::Push(const FrameInput& frame) { return impl_->Push(frame); }
+std::vector<Event> Session::Finish() { return impl_->Finish(); }
+const std::vector<std::string>& Session::angle_names() const { return impl_->angle_names; }
+const SkeletonLayout& Session::layout() const { return *impl_->layout; }
+const SkeletonLayout& Session::output_layout() const { return *impl_->output_layout; }
+
+SessionSummary Session::Summary() const {
+  SessionSummary summary;
+  summary.action = impl_->tmpl->spec.id;
+  summary.layout = impl_->layout->id();
+  summary.frames = impl_->frames;
+  summary.tracked_frames = impl_->tracked_frames;
+  summary.repetitions = impl_->repetitions;
+  return summary;
+}
+
+}  // namespace kinemo::stream

@@ -1,0 +1,238 @@
+// The live session on real data: UI-PRMD repetitions of held-out subjects streamed frame by
+// frame must be counted and judged like the same recordings evaluated offline.
+#include "kinemo/stream/session.h"
+
+#include <cmath>
+#include <memory>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/eval/evaluate.h"
+#include "live_test_data.h"
+
+namespace kinemo::stream {
+namespace {
+
+using ::testing::HasSubstr;
+using kinemo::testing::BuildTestTemplate;
+using kinemo::testing::Concatenate;
+using kinemo::testing::ReadUiPrmd;
+
+struct Recorded {
+  Motion motion;
+  bool correct;
+};
+
+class SessionTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    shoulder_ = std::make_shared<const eval::MotionTemplate>(
+        BuildTestTemplate("m07", "uiprmd_m07_shoulder_abduction.json"));
+  }
+  static std::shared_ptr<const eval::MotionTemplate> shoulder_;
+
+  // Pushes every frame; returns the results and appends Finish() events to the last one.
+  static std::vector<FrameResult> Replay(Session* session, const Motion& motion) {
+    std::vector<FrameResult> results;
+    for (int f = 0; f < motion.num_frames(); ++f) {
+      FrameInput input;
+      input.time_s = motion.time_s(f);
+      input.positions = motion.frame(f);
+      input.confidences = motion.frame_confidences(f);
+      results.push_back(session->Push(input));
+    }
+    for (auto& e : session->Finish()) results.back().events.push_back(e);
+    return results;
+  }
+};
+std::shared_ptr<const eval::MotionTemplate> SessionTest::shoulder_;
+
+FrameInput InputOf(const Motion& motion, int f) {
+  FrameInput input;
+  input.time_s = motion.time_s(f);
+  input.positions = motion.frame(f);
+  input.confidences = motion.frame_confidences(f);
+  return input;
+}
+
+TEST_F(SessionTest, CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
+  // Held-out subjects s08-s10: correct and incorrect executions, back to back.
+  std::vector<Recorded> parts;
+  for (int s = 8; s <= 10; ++s) {
+    parts.push_back({ReadUiPrmd("m07", s, 1, true), true});
+    parts.push_back({ReadUiPrmd("m07", s, 1, false), false});
+  }
+  std::vector<Motion> motions;
+  for (const auto& p : parts) motions.push_back(p.motion);
+  const Motion stream = Concatenate(motions);
+
+  Session session(shoulder_, stream.layout_ptr());
+  const auto results = Replay(&session, stream);
+  std::vector<RepetitionResult> reps;
+  int started = 0;
+  for (const auto& r : results)
+    for (const auto& e : r.events) {
+      if (e.type == EventType::kRepetitionStarted) ++started;
+      if (e.type == EventType::kRepetitionEnded) reps.push_back(*e.repetition);
+    }
+  ASSERT_EQ(reps.size(), parts.size()) << "repetitions found";
+  EXPECT_EQ(started, static_cast<int>(parts.size()));
+  EXPECT_EQ(session.Summary().repetitions.size(), parts.size());
+  EXPECT_EQ(results.back().repetitions, static_cast<int>(parts.size()));
+
+  // Each live repetition lies within its recording and gets the offline verdict.
+  int frame = 0, agree_with_label = 0;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    const int begin = frame, end = frame + parts[i].motion.num_frames() - 1;
+    frame = end + 1;
+    const int overlap = std::min(end, reps[i].end_frame) - std::max(begin, reps[i].start_frame) + 1;
+    EXPECT_GT(overlap, 0.8 * (end - begin + 1))
+        << "repetition " << i + 1 << " [" << reps[i].start_frame << ", " << reps[i].end_frame
+        << "] vs recording [" << begin << ", " << end << "]";
+    const eval::Evaluation offline = eval::Evaluate(*shoulder_, parts[i].motion);
+    EXPECT_EQ(reps[i].verdict == Verdict::kStandard, offline.standard)
+        << "repetition " << i + 1 << ": live score " << reps[i].score << ", offline "
+        << offline.score << ", threshold " << offline.threshold;
+    agree_with_label += (reps[i].verdict == Verdict::kStandard) == parts[i].correct;
+  }
+  std::printf("live verdicts matching the dataset's labels: %d of %zu\n", agree_with_label,
+              parts.size());
+}
+
+TEST_F(SessionTest, ProgressRisesThroughARepetitionAndAnglesAreReported) {
+  const Motion motion = ReadUiPrmd("m07", 9, 2, true);
+  Session session(shoulder_, motion.layout_ptr());
+  const auto results = Replay(&session, motion);
+  ASSERT_EQ(results.size(), static_cast<std::size_t>(motion.num_frames()));
+  double max_progress = 0.0;
+  for (const auto& r : results) {
+    ASSERT_EQ(r.angles_deg.size(), session.angle_names().size());
+    ASSERT_EQ(r.joints.cols(), motion.num_joints());
+    if (r.progress) {
+      EXPECT_GE(*r.progress, 0.0);
+      EXPECT_LE(*r.progress, 1.0);
+      max_progress = std::max(max_progress, *r.progress);
+    }
+    EXPECT_TRUE(r.tracked);
+    for (const double a : r.angles_deg) EXPECT_TRUE(std::isfinite(a));
+  }
+  EXPECT_GT(max_progress, 0.8);
+  // The middle of the movement is further along than its first frames.
+  ASSERT_TRUE(results[3].progress && results[results.size() / 2].progress);
+  EXPECT_LT(*results[3].progress, *results[results.size() / 2].progress);
+  EXPECT_EQ(session.Summary().repetitions.size(), 1u);
+}
+
+TEST_F(SessionTest, FittedSkeletonKeepsBoneLengthsFixed) {
+  const Motion motion = ReadUiPrmd("m07", 8, 2, true);
+  Session session(shoulder_, motion.layout_ptr());
+  const auto results = Replay(&session, motion);
+  // After the bone-length frames, every bone has one length (the input's stretch by up to
+  // centimetres between frames is gone).
+  const auto& bones = motion.layout().bones();
+  for (const auto& bone : bones) {
+    double lo = 1e9, hi = -1e9;
+    for (std::size_t f = 30; f < results.size(); ++f) {
+      const double length =
+          (results[f].joints.col(bone.child) - results[f].joints.col(bone.parent)).norm();
+      lo = std::min(lo, length);
+      hi = std::max(hi, length);
+    }
+    EXPECT_LT(hi - lo, 1e-6) << motion.layout().joint_name(bone.child);
+  }
+  EXPECT_GT(results.back().fit_residual_m, 0.0);
+  EXPECT_LT(results.back().fit_residual_m, 0.05);
+}
+
+TEST_F(SessionTest, ReportsTrackingLostAndRecovered) {
+  const Motion motion = ReadUiPrmd("m07", 10, 2, true);
+  Session session(shoulder_, motion.layout_ptr());
+  std::vector<EventType> events;
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    FrameInput input = InputOf(motion, f);
+    if (f >= 40 && f < 60) input.confidences.setZero();  // the performer leaves the view
+    const FrameResult r = session.Push(input);
+    if (f >= 40 && f < 60) {
+      EXPECT_FALSE(r.tracked);
+      for (const double a : r.angles_deg) EXPECT_TRUE(std::isnan(a));
+    }
+    for (const auto& e : r.events)
+      if (e.type == EventType::kTrackingLost || e.type == EventType::kTrackingRecovered) {
+        events.push_back(e.type);
+        EXPECT_EQ(e.frame, e.type == EventType::kTrackingLost ? 40 + 4 : 60);
+      }
+  }
+  EXPECT_THAT(events, ::testing::ElementsAre(EventType::kTrackingLost, EventType::kTrackingRecovered));
+}
+
+TEST_F(SessionTest, IdenticalStreamsGiveIdenticalResultsInSeparateSessions) {
+  const Motion a = ReadUiPrmd("m07", 8, 1, true);
+  const Motion b = ReadUiPrmd("m07", 9, 1, false);
+  Session alone(shoulder_, a.layout_ptr());
+  Session first(shoulder_, a.layout_ptr()), second(shoulder_, b.layout_ptr());
+  const int n = std::min(a.num_frames(), b.num_frames());
+  for (int f = 0; f < n; ++f) {
+    const FrameResult expected = alone.Push(InputOf(a, f));
+    const FrameResult got = first.Push(InputOf(a, f));
+    second.Push(InputOf(b, f));  // interleaved, must not affect `first`
+    ASSERT_EQ(expected.angles_deg, got.angles_deg) << "frame " << f;
+    ASSERT_TRUE(expected.joints.isApprox(got.joints)) << "frame " << f;
+  }
+}
+
+TEST_F(SessionTest, MediaPipeLayoutIsFittedAsCoreSkeleton) {
+  Session session(shoulder_, GetLayout("mediapipe33"));
+  EXPECT_EQ(session.output_layout().id(), "core16");
+  EXPECT_EQ(session.layout().id(), "mediapipe33");
+}
+
+TEST_F(SessionTest, RejectsBadFramesWithClearMessages) {
+  const Motion motion = ReadUiPrmd("m07", 8, 1, true);
+  Session session(shoulder_, motion.layout_ptr());
+  FrameInput input = InputOf(motion, 0);
+  FrameInput wrong = input;
+  wrong.positions.conservativeResize(3, 5);
+  EXPECT_THAT([&] { session.Push(wrong); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("layout uiprmd22 has 22 joints")));
+  wrong = input;
+  wrong.confidences[3] = 1.5;
+  EXPECT_THAT([&] { session.Push(wrong); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("confidence 1.5 outside [0, 1]")));
+  wrong = input;
+  wrong.positions(1, 2) = std::nan("");
+  EXPECT_THAT([&] { session.Push(wrong); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("visible but its position")));
+  session.Push(input);
+  EXPECT_THAT([&] { session.Push(input); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("not after the previous")));
+  // A missing joint may carry any position.
+  FrameInput missing = InputOf(motion, 1);
+  missing.confidences[5] = 0.0;
+  missing.positions(0, 5) = std::nan("");
+  EXPECT_NO_THROW(session.Push(missing));
+}
+
+TEST(SessionOptionsTest, InvalidOptionsAreRejected) {
+  std::string error;
+  SessionOptions options;
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  options.min_visible_fraction = 0.0;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("min_visible_fraction"));
+  options = SessionOptions{};
+  options.history_template_lengths = 1.0;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("history_template_lengths"));
+}
+
+TEST_F(SessionTest, LayoutWithoutTheNeededJointsIsRejected) {
+  const auto layout = std::make_shared<const SkeletonLayout>(
+      "two_joints", std::vector<std::string>{"a", "b"}, std::vector<int>{-1, 0});
+  EXPECT_THAT([&] { Session session(shoulder_, layout); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("layout two_joints has no")));
+}
+
+}  // namespace
+}  // namespace kinemo::stream
