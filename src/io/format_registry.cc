@@ -2,15 +2,24 @@
 // src/io/<format>.cc with its parse/format functions and one entry to Formats() below.
 #include <algorithm>
 #include <cctype>
+#include <fstream>
 #include <functional>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
 #include "kinemo/core/error.h"
+#include "kinemo/io/bvh.h"
+#include "kinemo/io/c3d.h"
+#include "kinemo/io/delimited_text.h"
+#include "kinemo/io/keraal.h"
+#include "kinemo/io/mediapipe_csv.h"
 #include "kinemo/io/motion_io.h"
 #include "kinemo/io/native_csv.h"
+#include "kinemo/io/native_json.h"
+#include "kinemo/io/openpose.h"
 #include "kinemo/io/text.h"
+#include "kinemo/io/trc.h"
 #include "kinemo/io/uiprmd.h"
 
 namespace kinemo::io {
@@ -43,6 +52,35 @@ int ByExtension(const fs::path& path, std::initializer_list<const char*> extensi
   return 0;
 }
 
+// The first bytes of a regular file (content sniffing); empty for directories and
+// unreadable files. Not decompressed: gzip'd formats are recognised by name.
+std::string Head(const fs::path& path, std::size_t bytes = 8192) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return {};
+  std::ifstream in(path, std::ios::binary);
+  std::string head(bytes, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(bytes));
+  head.resize(static_cast<std::size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  return head;
+}
+
+bool DirectoryHasJson(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_directory(path, ec)) return false;
+  for (const auto& entry : fs::directory_iterator(path, ec))
+    if (entry.is_regular_file() && ByExtension(entry.path(), {".json"}) &&
+        LooksLikeOpenPoseJson(Head(entry.path(), 4096)))
+      return true;
+  return false;
+}
+
+std::string FirstLine(const std::string& head) {
+  const auto end = head.find_first_of("\r\n");
+  return head.substr(0, end);
+}
+
+void WriteText(const fs::path& p, const std::string& content) { WriteFileBytes(p, content); }
+
 const std::vector<FormatEntry>& Formats() {
   static const std::vector<FormatEntry> formats = [] {
     std::vector<FormatEntry> f;
@@ -54,11 +92,116 @@ const std::vector<FormatEntry>& Formats() {
                  [](const Motion& m, const fs::path& p, const WriteOptions& o) {
                    WriteFileBytes(p, FormatNativeCsv(m, o));
                  }});
+    f.push_back({{"json", {".json"}, true, true, "kinemo native JSON (layout embedded)"},
+                 [](const fs::path& p) {
+                   if (!ByExtension(p, {".json"})) return 0;
+                   const std::string head = Head(p);
+                   // An empty or new file is ours (writing); content decides otherwise.
+                   return head.empty() || head.find(kNativeJsonFormatName) != std::string::npos ? 20 : 5;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return ParseNativeJson(ReadFileBytes(p), p.string(), o);
+                 },
+                 [](const Motion& m, const fs::path& p, const WriteOptions& o) {
+                   WriteText(p, FormatNativeJson(m, o));
+                 }});
     f.push_back({{"uiprmd", {".txt", ".txt.gz"}, true, false,
                   "UI-PRMD Kinect positions + angles (forward kinematics)"},
-                 [](const fs::path& p) { return LooksLikeUiPrmdPositions(p) ? 20 : 0; },
+                 [](const fs::path& p) { return LooksLikeUiPrmdPositions(p) ? 30 : 0; },
                  [](const fs::path& p, const ReadOptions& o) { return ReadUiPrmdKinect(p, o); },
                  nullptr});
+    f.push_back({{"keraal_kinect", {".txt"}, true, false,
+                  "KERAAL Kinect text (25 joints x 7 values per line)"},
+                 [](const fs::path& p) {
+                   return ByExtension(p, {".txt"}) &&
+                                  CountValuesOnFirstLine(Head(p)) == 25 * kKeraalValuesPerTarget
+                              ? 20
+                              : 0;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   Motion m = ParseKeraalKinect(ReadFileBytes(p), p.string(), o);
+                   FillKeraalMetadataFromName(p, &m.metadata);
+                   return m;
+                 },
+                 nullptr});
+    f.push_back({{"keraal_vicon", {".txt"}, true, false,
+                  "KERAAL Vicon text (17 targets x 7 values per line)"},
+                 [](const fs::path& p) {
+                   return ByExtension(p, {".txt"}) &&
+                                  CountValuesOnFirstLine(Head(p)) == 17 * kKeraalValuesPerTarget
+                              ? 20
+                              : 0;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   Motion m = ParseKeraalVicon(ReadFileBytes(p), p.string(), o);
+                   FillKeraalMetadataFromName(p, &m.metadata);
+                   return m;
+                 },
+                 nullptr});
+    f.push_back({{"keraal_json", {".json"}, true, false,
+                  "KERAAL OpenPose/BlazePose/AlphaPose keypoints {\"positions\": ...}"},
+                 [](const fs::path& p) {
+                   return ByExtension(p, {".json"}) &&
+                                  Head(p, 512).find("\"positions\"") != std::string::npos
+                              ? 20
+                              : 0;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   Motion m = ParseKeraalKeypointJson(ReadFileBytes(p), p.string(), o);
+                   FillKeraalMetadataFromName(p, &m.metadata);
+                   return m;
+                 },
+                 nullptr});
+    f.push_back({{"mediapipe_csv", {".csv"}, true, false,
+                  "MediaPipe Pose landmark CSV (label,<landmark>_x,_y,_z,_v)"},
+                 [](const fs::path& p) {
+                   return ByExtension(p, {".csv"}) && LooksLikeMediaPipeCsvHeader(FirstLine(Head(p)))
+                              ? 20
+                              : 0;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return ParseMediaPipeCsv(ReadFileBytes(p), p.string(), o);
+                 },
+                 nullptr});
+    f.push_back({{"openpose", {"<directory>", ".json"}, true, false,
+                  "OpenPose keypoint JSON, one file per frame (a folder of them, or one)"},
+                 [](const fs::path& p) {
+                   if (DirectoryHasJson(p)) return 20;
+                   return ByExtension(p, {".json"}) && LooksLikeOpenPoseJson(Head(p, 4096)) ? 20 : 0;
+                 },
+                 [](const fs::path& p, const ReadOptions& o) { return ReadOpenPose(p, o); },
+                 nullptr});
+    f.push_back({{"text", {".txt", ".tsv", ".dat"}, true, true,
+                  "generic delimited text (numbers only; needs --layout)"},
+                 [](const fs::path& p) { return ByExtension(p, {".txt", ".tsv", ".dat"}, 5); },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return ParseDelimitedText(ReadFileBytes(p), p.string(), o);
+                 },
+                 [](const Motion& m, const fs::path& p, const WriteOptions& o) {
+                   WriteText(p, FormatDelimitedText(m, o));
+                 }});
+    f.push_back({{"bvh", {".bvh"}, true, true, "Biovision hierarchy (forward kinematics)"},
+                 [](const fs::path& p) { return ByExtension(p, {".bvh"}); },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return BvhToMotion(ReadBvh(p), p.string(), o);
+                 },
+                 [](const Motion& m, const fs::path& p, const WriteOptions& o) {
+                   WriteBvh(BvhFromMotion(m), p, std::max(o.precision, 9));
+                 }});
+    f.push_back({{"c3d", {".c3d"}, true, false, "C3D biomechanics (3D points)"},
+                 [](const fs::path& p) { return ByExtension(p, {".c3d"}); },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return C3dToMotion(ParseC3d(ReadFileBytes(p), p.string(), o), p.string(), o);
+                 },
+                 nullptr});
+    f.push_back({{"trc", {".trc"}, true, true, "OpenSim marker trajectories"},
+                 [](const fs::path& p) { return ByExtension(p, {".trc"}); },
+                 [](const fs::path& p, const ReadOptions& o) {
+                   return ParseTrc(ReadFileBytes(p), p.string(), o);
+                 },
+                 [](const Motion& m, const fs::path& p, const WriteOptions& o) {
+                   WriteText(p, FormatTrc(m, p.filename().string(), o));
+                 }});
     return f;
   }();
   return formats;

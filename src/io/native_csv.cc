@@ -12,6 +12,8 @@ namespace kinemo::io {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// A coordinate beyond 1000 km is a corrupt file, not a body (same bound as io_internal.h).
+constexpr double kMaxCoordinateMagnitudeM = 1e6;
 
 struct JointColumns {
   std::string name;
@@ -117,6 +119,9 @@ Motion ParseNativeCsv(std::string_view text, const std::string& source_name,
         } else if (!ParseDouble(f, &v[a], true) || std::isinf(v[a])) {
           throw ParseError(source_name, {line_no, -1},
                            fmt::format("column '{}': '{}' is not a number", header[idx[a]], f));
+        } else if (std::abs(v[a]) > kMaxCoordinateMagnitudeM) {
+          throw ParseError(source_name, {line_no, -1},
+                           fmt::format("column '{}': {} m is beyond the plausible range", header[idx[a]], f));
         }
       }
       if (empty != 0 && empty != 3)

@@ -1,5 +1,6 @@
 #include "kinemo/io/uiprmd.h"
 
+#include <cmath>
 #include <regex>
 
 #include <Eigen/Geometry>
@@ -15,6 +16,8 @@ constexpr int kUiPrmdJoints = 22;
 constexpr int kValuesPerLine = kUiPrmdJoints * 3;
 constexpr double kCentimetresToMetres = 0.01;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+// Positions (cm) and angles (degrees) beyond this are a corrupt file: 1e8 cm = 1000 km.
+constexpr double kMaxAbsoluteValue = 1e8;
 
 std::vector<std::array<double, kValuesPerLine>> ParseTable(std::string_view text,
                                                            const std::string& source) {
@@ -29,10 +32,15 @@ std::vector<std::array<double, kValuesPerLine>> ParseTable(std::string_view text
                        fmt::format("{} values, expected {} (22 joints x 3)", fields.size(),
                                    kValuesPerLine));
     auto& row = rows.emplace_back();
-    for (int k = 0; k < kValuesPerLine; ++k)
+    for (int k = 0; k < kValuesPerLine; ++k) {
       if (!ParseDouble(fields[k], &row[k], false))
         throw ParseError(source, {line_no, -1},
                          fmt::format("value {} '{}' is not a finite number", k + 1, Trim(fields[k])));
+      if (std::abs(row[k]) > kMaxAbsoluteValue)
+        throw ParseError(source, {line_no, -1},
+                         fmt::format("value {} = {} is beyond the plausible range (|v| <= {:g})", k + 1,
+                                     row[k], kMaxAbsoluteValue));
+    }
   }
   if (rows.empty()) throw ParseError(source, {}, "no frames (empty file)");
   return rows;

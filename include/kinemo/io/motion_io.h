@@ -34,8 +34,18 @@ struct ReadOptions {
   // Generic text and native CSV: values per joint (3 = x y z, 4 = x y z confidence),
   // 0 = infer from the column count and the layout.
   int values_per_joint = 0;
-  // Generic text: multiply values by this to get metres (e.g. 0.001 for millimetres).
-  double unit_scale_to_m = 1.0;
+  // Multiply file values by this to get metres (e.g. 0.001 for millimetres). 0 = the
+  // format's own unit: metres for generic text, the file's declared unit for TRC/C3D,
+  // and for BVH (which declares none) a guess from the skeleton's height
+  // (docs/FORMATS.md, "BVH units").
+  double unit_scale_to_m = 0.0;
+  // C3D: a file whose data block ends before the header's last frame is an error by
+  // default; when true, the complete frames are returned and the motion's metadata
+  // extra "truncated" says how many frames were expected and how many were read.
+  bool allow_truncated = false;
+  // C3D: the file's vertical axis ("+Z", "-Z", "+Y", "-Y", "+X", "-X"), rotated onto our
+  // +Y. Empty = "+Z", the lab convention (docs/FORMATS.md, "C3D").
+  std::string vertical_axis;
 };
 
 struct WriteOptions {

@@ -1,0 +1,18 @@
+// libFuzzer target: custom layout JSON. Any input must give a kinemo::Error or a valid result;
+// anything else (another exception, a crash, a sanitizer report) is a finding.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "kinemo/core/error.h"
+#include "kinemo/io/motion_io.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view input(reinterpret_cast<const char*>(data), size);
+  try {
+    (void)kinemo::io::ParseLayoutJson(std::string(input), "fuzz.json");
+  } catch (const kinemo::Error&) {
+  }
+  return 0;
+}

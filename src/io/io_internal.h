@@ -1,0 +1,60 @@
+// Helpers shared by the format readers (private to src/io).
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <string_view>
+
+#include <fmt/format.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/core/motion.h"
+#include "kinemo/io/motion_io.h"
+
+namespace kinemo::io::internal {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Rate assumed for keypoint files that state none (OpenPose folders, KERAAL video
+// keypoints, MediaPipe CSV): 30 frames/s, the usual webcam/Kinect video rate. Readers
+// that use it set metadata.extra["rate_assumed"] = "true" so users know to pass --rate.
+inline constexpr double kAssumedVideoRateHz = 30.0;
+
+// Keys of MotionMetadata::extra that describe what the coordinates are
+// (docs/CONVENTIONS.md, "2D and image-space data").
+inline constexpr const char* kDimensionsKey = "dimensions";    // "2" or "3"
+inline constexpr const char* kCoordinatesKey = "coordinates";  // see below
+inline constexpr const char* kImageNormalised = "image_normalised";
+inline constexpr const char* kImagePixels = "image_pixels";
+
+// The rate a reader should use: the caller's override, else the file's, else `fallback`
+// (marking it as assumed in the metadata when the file gave none).
+inline double ChooseRate(const ReadOptions& options, double file_rate_hz, double fallback_hz,
+                         MotionMetadata* metadata) {
+  if (options.rate_hz > 0.0) return options.rate_hz;
+  if (file_rate_hz > 0.0 && std::isfinite(file_rate_hz)) return file_rate_hz;
+  if (metadata) metadata->extra["rate_assumed"] = "true";
+  return fallback_hz;
+}
+
+// Marks a motion as image-space keypoints (u right, v down, z = 0 for 2D).
+inline void MarkImageSpace(MotionMetadata* metadata, int dimensions, const char* coordinates) {
+  metadata->extra[kDimensionsKey] = std::to_string(dimensions);
+  metadata->extra[kCoordinatesKey] = coordinates;
+}
+
+// Throws InvalidArgument when the caller forced a layout that a fixed-layout format
+// cannot honour.
+inline void RequireLayout(const ReadOptions& options, std::string_view expected_id,
+                          const std::string& source, std::string_view format_name) {
+  if (options.layout && options.layout->id() != expected_id)
+    throw InvalidArgument(fmt::format("{}: {} files have the {} layout, not '{}'", source,
+                                      format_name, expected_id, options.layout->id()));
+}
+
+// Checks a value read from a file; coordinates beyond this magnitude (in metres after
+// conversion) are not a human body and almost certainly a corrupt file (1e6 m = 1000 km).
+inline constexpr double kMaxCoordinateMagnitudeM = 1e6;
+
+}  // namespace kinemo::io::internal
