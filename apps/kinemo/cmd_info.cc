@@ -19,8 +19,24 @@ int RunInfo(const InfoArgs& args) {
   const auto& layout = motion.layout();
   const auto missing = motion.MissingPerJoint();
   const auto bones = ComputeBoneLengthStats(motion);
+  // 2D keypoints are image coordinates, not metres (docs/CONVENTIONS.md).
+  const auto extra_or = [&](const char* key, const char* fallback) {
+    const auto it = motion.metadata.extra.find(key);
+    return it == motion.metadata.extra.end() ? std::string(fallback) : it->second;
+  };
+  const std::string dimensions = extra_or("dimensions", "3");
+  const std::string coordinates = extra_or("coordinates", "world_m");
+  const bool image_space = coordinates != "world_m";
+  const std::string length_unit = coordinates == "image_pixels" ? "px"
+                                  : coordinates == "image_normalised" ? "(image units)"
+                                                                      : "m";
   if (args.json) {
     nlohmann::json j;
+    j["dimensions"] = std::stoi(dimensions);
+    j["coordinates"] = coordinates;
+    j["frame_labels"] = motion.metadata.frame_labels.size();
+    if (auto it = motion.metadata.extra.find("truncated"); it != motion.metadata.extra.end())
+      j["truncated"] = it->second;
     j["format"] = motion.metadata.source_format;
     j["layout"] = layout.id();
     j["joints"] = layout.num_joints();
@@ -47,6 +63,12 @@ int RunInfo(const InfoArgs& args) {
   fmt::print("file:      {}\n", args.file);
   fmt::print("format:    {}\n", motion.metadata.source_format);
   fmt::print("layout:    {} ({} joints)\n", layout.id(), layout.num_joints());
+  fmt::print("coords:    {}D, {}{}\n", dimensions, coordinates,
+             image_space ? " (image space: u right, v down; not metres)" : " (metres, +Y up)");
+  if (auto it = motion.metadata.extra.find("truncated"); it != motion.metadata.extra.end())
+    fmt::print("TRUNCATED: {}\n", it->second);
+  if (auto it = motion.metadata.extra.find("rate_assumed"); it != motion.metadata.extra.end())
+    fmt::print("note:      the file states no rate; assumed (pass --rate)\n");
   fmt::print("frames:    {}\n", motion.num_frames());
   fmt::print("rate:      {:.3f} Hz\n", motion.EstimatedRateHz());
   fmt::print("duration:  {:.3f} s\n", motion.duration_s());
@@ -60,8 +82,8 @@ int RunInfo(const InfoArgs& args) {
                md.repetition, md.label);
   fmt::print("bones (parent -> child: mean length, coefficient of variation):\n");
   for (const auto& b : bones)
-    fmt::print("  {:>18} -> {:<18} {:8.4f} m  cv {:.4f}\n", layout.joint_name(b.bone.parent),
-               layout.joint_name(b.bone.child), b.mean_m, b.coefficient_of_variation);
+    fmt::print("  {:>18} -> {:<18} {:8.4f} {}  cv {:.4f}\n", layout.joint_name(b.bone.parent),
+               layout.joint_name(b.bone.child), b.mean_m, length_unit, b.coefficient_of_variation);
   return kExitOk;
 }
 

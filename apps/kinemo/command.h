@@ -38,6 +38,11 @@ struct InputOptions {
   std::string layout_file;
   double rate_hz = 0.0;
   std::string person = "tracked";
+  double unit_scale_to_m = 0.0;     // --unit-scale (0 = the format's unit / BVH guess)
+  bool allow_truncated = false;     // --allow-truncated (C3D partial read)
+  std::string vertical_axis;        // --vertical-axis (C3D, default +Z)
+  std::string text_orientation = "frame";  // --text-orientation (generic text)
+  int values_per_joint = 0;         // --values-per-joint (generic text)
 };
 void AddInputOptions(CLI::App* command, InputOptions* options);
 io::ReadOptions ToReadOptions(const InputOptions& options);

@@ -49,6 +49,20 @@ void AddInputOptions(CLI::App* command, InputOptions* options) {
       ->check(CLI::NonNegativeNumber);
   command->add_option("--person", options->person,
                       "person selection in multi-person files: tracked|largest|most_confident");
+  command->add_option("--unit-scale", options->unit_scale_to_m,
+                      "multiply file values by this to get metres (default: the format's unit; "
+                      "BVH: guessed from the skeleton's size)")
+      ->check(CLI::NonNegativeNumber);
+  command->add_flag("--allow-truncated", options->allow_truncated,
+                    "C3D: read the complete frames of a truncated file instead of failing");
+  command->add_option("--vertical-axis", options->vertical_axis,
+                      "C3D: the file's up axis (+Z default, +Y, +X, -Z, ...)");
+  command->add_option("--text-orientation", options->text_orientation,
+                      "generic text: frame (one frame per line) or joint (one joint per line)")
+      ->check(CLI::IsMember({"frame", "joint"}));
+  command->add_option("--values-per-joint", options->values_per_joint,
+                      "generic text: 3 (x y z) or 4 (x y z confidence); 0 = infer")
+      ->check(CLI::IsMember({0, 3, 4}));
 }
 
 io::ReadOptions ToReadOptions(const InputOptions& options) {
@@ -57,6 +71,11 @@ io::ReadOptions ToReadOptions(const InputOptions& options) {
   if (!options.layout_file.empty()) read.layout = io::LoadLayoutFile(options.layout_file);
   read.rate_hz = options.rate_hz;
   read.person = io::PersonSelectionFromString(options.person);
+  read.unit_scale_to_m = options.unit_scale_to_m;
+  read.allow_truncated = options.allow_truncated;
+  read.vertical_axis = options.vertical_axis;
+  read.text_orientation = options.text_orientation;
+  read.values_per_joint = options.values_per_joint;
   return read;
 }
 

@@ -71,7 +71,8 @@ std::vector<std::string> CentralCandidates(CoreJoint joint) {
       return {"pelvis", "midhip", "hipcenter", "hipcentre", "spinebase", "waist", "hips", "hip",
               "root"};
     case CoreJoint::kSpine: return {"spinemid", "spine", "spine1", "chest", "torso"};
-    case CoreJoint::kNeck: return {"spineshoulder", "shouldercenter", "thorax", "neck"};
+    case CoreJoint::kNeck:  // "lowerneck": CMU BVH, whose "Neck" is the upper neck
+      return {"spineshoulder", "shouldercenter", "thorax", "lowerneck", "neck"};
     case CoreJoint::kHead: return {"head", "nose"};
     default: return {};
   }

@@ -160,6 +160,11 @@ Motion Motion::Slice(int begin, int end) const {
                                       num_frames()));
   Motion out(layout_, rate_hz_);
   out.metadata = metadata;
+  if (static_cast<int>(metadata.frame_labels.size()) == num_frames())
+    out.metadata.frame_labels.assign(metadata.frame_labels.begin() + begin,
+                                     metadata.frame_labels.begin() + end);
+  else
+    out.metadata.frame_labels.clear();
   out.Reserve(end - begin);
   for (int f = begin; f < end; ++f)
     out.AppendFrame(frame(f), frame_confidences(f), times_[f]);

@@ -24,6 +24,10 @@ struct MotionMetadata {
   std::string source_file;  // where the motion was read from
   std::string source_format;
   std::map<std::string, std::string> extra;  // anything else a format carries
+  // Per-frame annotations carried by the file (e.g. the MediaPipe CSV's "label" column:
+  // correct/error codes or movement phases). Empty, or exactly one entry per frame;
+  // Motion::Slice cuts it along with the frames.
+  std::vector<std::string> frame_labels;
 };
 
 class Motion {
