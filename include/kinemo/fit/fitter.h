@@ -1,0 +1,227 @@
+// The skeleton fit (METHOD.md step 3, paper eq. 4): observed 3D joints (noisy, jittery,
+// stretching) in, a skeleton with fixed bone lengths out.
+//
+//     E = w_IK E_IK + w_S E_S + w_d E_d + w_L E_limits + w_P E_prior
+//
+//  - E_IK: sum over visible joints of confidence x rho(|fk_j(x) - y_j|^2) (robust loss rho,
+//    optim::LossType; paper eq. 3 is the trivial loss).
+//  - E_S: |x - x_target|^2 over the pose variables, x_target the previous frame (online)
+//    or the mean of both neighbours (batch sweeps); root rotation by its rotation-vector
+//    difference, translation in metres, angles in radians.
+//  - E_d: (predicted depth - measured depth at the joint's pixel)^2 for each visible joint
+//    when a DepthObservation is given (kinemo/fit/depth_term.h); residuals beyond
+//    depth_gate_m are treated as occlusion/background and dropped.
+//  - E_limits: squared violation of the anatomical ranges (kinematic_model.cc); E_prior:
+//    squared angles (pulls unobservable twists to the rest pose).
+// Every weight is an option; the defaults come from the weight sweep of
+// `kinemo experiment fit` (docs/results/fit.md, section "Weights").
+//
+// Modes: online (FrameFitter, warm-started from the previous frame, tracking loss
+// detected by residual and recovered by a cold start), cold start (ColdStartStrategy), and
+// batch (FitMotion with FitMode::kBatch: the whole recording, smoothness to both
+// neighbours, block coordinate descent sweeps over all frames).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "kinemo/core/motion.h"
+#include "kinemo/fit/depth_term.h"
+#include "kinemo/fit/kinematic_model.h"
+#include "kinemo/optim/levenberg_marquardt.h"
+#include "kinemo/optim/types.h"
+
+namespace kinemo::fit {
+
+// How a frame without a usable previous pose is solved (first frame, tracking lost).
+// Measured in docs/results/fit.md ("Cold start").
+enum class ColdStartStrategy {
+  // LM from the rest pose placed at the observed pelvis: the plain-LM baseline.
+  kZeroPose,
+  // LM from yaw_starts root yaws evenly spaced over 360 deg; the lowest energy wins.
+  kYawStarts,
+  // The root orientation in closed form: Kabsch alignment of the rest torso (root, its
+  // children and grandchildren) to the observed one, then LM; yaw starts as a fallback
+  // when the result's residual says tracking is still lost. The default.
+  kTorsoAlignment,
+};
+std::string_view ToString(ColdStartStrategy strategy);
+ColdStartStrategy ColdStartStrategyFromString(std::string_view name);  // throws InvalidArgument
+
+enum class FitMode { kOnline, kBatch };
+std::string_view ToString(FitMode mode);
+FitMode FitModeFromString(std::string_view name);  // throws InvalidArgument
+
+// Which tree is fitted.
+enum class ModelSkeleton {
+  // The input layout when it is rooted at the pelvis (all its joints are fitted), else
+  // its core-16 skeleton.
+  kAuto,
+  kInputLayout,
+  // The 16 core joints (ToCoreLayout). Input joints outside the core are output rigidly
+  // attached to their nearest fitted ancestor (raw offset to that ancestor kept).
+  kCore16,
+};
+std::string_view ToString(ModelSkeleton skeleton);
+ModelSkeleton ModelSkeletonFromString(std::string_view name);  // throws InvalidArgument
+
+struct FitOptions {
+  // ---- Energy weights (paper eq. 4); defaults from the sweep in docs/results/fit.md ----
+  // w_IK, per m^2 of joint position error at confidence 1.
+  double ik_weight = 1.0;
+  // Robust loss on each joint's 3D residual: Cauchy with scale 5 cm leaves Kinect noise
+  // (1-3 cm, Otte et al. 2016, PLoS ONE 11:e0166532) nearly quadratic and down-weights
+  // gross outliers (swapped or jumping joints, 20-50 cm) by 1/(1 + (r/a)^2).
+  optim::LossType ik_loss = optim::LossType::kCauchy;
+  double ik_loss_scale_m = 0.05;
+  // w_S, per rad^2 of angle change between neighbouring frames (root rotation included).
+  double smoothness_weight = 0.01;
+  // w_S for the root translation, per m^2.
+  double translation_smoothness_weight = 0.1;
+  // w_d, per m^2 of depth residual; only used when a DepthObservation is given.
+  double depth_weight = 1.0;
+  // Depth residuals above this are occlusions or background, not evidence: dropped.
+  double depth_gate_m = 0.15;
+  // Expected depth of a joint centre behind the measured surface (the skin): half a limb
+  // thickness. 0 is the paper's reading (joint depth vs depth image).
+  double depth_surface_offset_m = 0.0;
+  // w_L, per rad^2 of violation of the anatomical range.
+  double joint_limit_weight = 1.0;
+  // w_P, per rad^2 of angle away from the rest pose: weak, only resolves directions the
+  // observations do not determine (twist of a straight limb).
+  double pose_prior_weight = 1e-4;
+
+  // ---- Per-frame solver (own LM: tree-sparse normal equations, SO(3) root) ----
+  // LM iterations for a warm-started frame and for each cold-start run.
+  int max_iterations = 10;
+  int max_cold_start_iterations = 50;
+  // Stop when an accepted step lowers the energy by less than this fraction (Ceres'
+  // function_tolerance default 1e-6 is needlessly tight for 1 mm observations).
+  double function_tolerance = 1e-5;
+  // Stop when the largest step component is below this (rad or m): 1e-5 rad moves a 0.5 m
+  // bone by 5 um.
+  double parameter_tolerance = 1e-5;
+  // mu_0 = initial_damping x max diag(H): small because warm starts are good guesses
+  // (Madsen et al. 2004, eq. 3.14: tau = 1e-6 .. 1e-3).
+  double initial_damping = 1e-4;
+
+  // ---- Tracking ----
+  // Joints with confidence <= this are not observations.
+  double min_confidence = 0.0;
+  // Frames with fewer visible joints than this are not fitted (FrameFitSummary says so).
+  int min_visible_joints = 4;
+  // Tracking is lost when the median joint residual after a warm-started fit exceeds this
+  // (the median, not the RMS: a few outlier joints must not trigger a restart): 6 cm is
+  // about twice the noise of Kinect joints (Otte et al. 2016).
+  double tracking_loss_rms_m = 0.06;
+  ColdStartStrategy cold_start = ColdStartStrategy::kTorsoAlignment;
+  // Root-yaw starts for kYawStarts (and the kTorsoAlignment fallback): 8 = every 45 deg.
+  int yaw_starts = 8;
+
+  // ---- Whole recording (FitMotion) ----
+  FitMode mode = FitMode::kOnline;
+  // Batch: sweeps of block coordinate descent over all frames after the online pass.
+  int batch_sweeps = 4;
+  ModelSkeleton skeleton = ModelSkeleton::kAuto;
+  ModelOptions model;
+
+  bool IsValid(std::string* error) const;
+};
+
+// What the fit of one frame did. No allocation: `message` points to a static string.
+struct FrameFitSummary {
+  optim::TerminationType termination = optim::TerminationType::kInvalidOptions;
+  const char* message = "not run";
+  int iterations = 0;               // LM step attempts, all runs of this frame
+  bool cold_start = false;          // the global stage ran (first frame or tracking lost)
+  bool tracking_lost = false;       // the warm start failed the residual test
+  int visible_joints = 0;
+  double initial_cost = 0.0;        // energy at the start point (warm start)
+  double final_cost = 0.0;
+  double rms_residual_m = 0.0;      // RMS of |fk - y| over visible joints (unweighted)
+  double median_residual_m = 0.0;   // median of |fk - y|: the tracking-loss test (robust to
+                                    // the few outlier joints the robust loss ignores)
+  double time_s = 0.0;
+
+  bool fitted() const { return optim::IsConvergence(termination) ||
+                               termination == optim::TerminationType::kMaxIterations ||
+                               termination == optim::TerminationType::kNoProgress; }
+};
+
+// Observations of one frame in the model's joint order.
+struct FrameObservation {
+  const Eigen::Matrix3Xd* positions = nullptr;  // 3 x num_joints, metres; NaN = missing
+  const Eigen::VectorXd* confidences = nullptr;  // num_joints in [0, 1]; null = all 1
+  const DepthObservation* depth = nullptr;       // E_d on when not null
+};
+
+// Per-frame fitting with a warm start (online mode). Holds a workspace sized once, so a
+// frame does not allocate. One instance per thread; the model is shared.
+class FrameFitter {
+ public:
+  // Throws InvalidArgument when the options are invalid.
+  FrameFitter(std::shared_ptr<const KinematicModel> model, FitOptions options);
+  ~FrameFitter();
+  FrameFitter(FrameFitter&&) noexcept;
+  FrameFitter& operator=(FrameFitter&&) noexcept;
+
+  // Fits the next frame, warm-started from the previous fit (cold start on the first frame
+  // and when tracking is lost). Bad observations (NaN, too few joints, wrong sizes) give a
+  // summary with kEvaluationFailed / kInvalidOptions and leave the pose unchanged.
+  const FrameFitSummary& FitNext(const FrameObservation& observation);
+
+  // Fits one frame from `start` (no tracking logic); `smoothness_target` (may be null)
+  // and `smoothness_scale` give E_S. Used by the batch sweeps and by tests.
+  const FrameFitSummary& FitFrom(const Pose& start, const FrameObservation& observation,
+                                 const Pose* smoothness_target, double smoothness_scale);
+
+  // Solves one frame from scratch with the configured cold-start strategy.
+  const FrameFitSummary& ColdStart(const FrameObservation& observation);
+
+  const Pose& pose() const;
+  const FkResult& fk() const;
+  const KinematicModel& model() const;
+  const FitOptions& options() const;
+  bool has_pose() const;
+  // Forget the previous frame (next FitNext cold-starts).
+  void Reset();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The result of fitting a whole recording.
+struct FitResult {
+  std::shared_ptr<const KinematicModel> model;
+  ModelSummary model_summary;
+  // Fitted joint positions in the input layout (see ModelSkeleton for joints outside the
+  // model); frames that could not be fitted are missing.
+  Motion fitted;
+  std::vector<Pose> poses;  // per frame, in the model
+  std::vector<FrameFitSummary> frames;
+  int cold_starts = 0;
+  int failed_frames = 0;
+  double total_time_s = 0.0;
+  double batch_time_s = 0.0;
+  // Mean distance between fitted and visible input joints, metres.
+  double mpjpe_to_input_m = 0.0;
+};
+
+// Fits every frame of `motion` (online or batch per options.mode). `depth` (optional):
+// one DepthObservation per frame (nullptr entries allowed), same length as the motion.
+// Throws InvalidArgument for invalid options, an empty motion, a layout that cannot be
+// modelled, or a `depth` of the wrong length.
+FitResult FitMotion(const Motion& motion, const FitOptions& options = {},
+                    const std::vector<const DepthObservation*>* depth = nullptr);
+
+// Joint angles of a pose in degrees, in the model's angle order, preceded by the root's
+// yaw, pitch, roll (degrees) and translation (metres): the columns of AngleColumnNames.
+std::vector<std::string> AngleColumnNames(const KinematicModel& model);
+Eigen::VectorXd AngleRow(const KinematicModel& model, const Pose& pose);
+
+}  // namespace kinemo::fit

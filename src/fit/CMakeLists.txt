@@ -1,0 +1,3 @@
+kinemo_add_module(fit
+  SOURCES kinematic_model.cc frame_fitter.cc fit_motion.cc
+  DEPS kinemo::core kinemo::optim)

@@ -1,0 +1,650 @@
+// The per-frame solver of the skeleton fit: Levenberg-Marquardt specialised to the
+// kinematic tree (why not optim::LevenbergMarquardt: the root rotation lives on SO(3) and
+// is moved by local increments, and the normal equations are accumulated joint by joint
+// over only the DoFs that move each joint - the Jacobian of a wrist has 15 of 29 columns -
+// which is what brings a warm-started frame from ~100 us to a few tens of us). The step
+// control is optim's (Madsen, Nielsen & Tingleff 2004, Algorithm 3.16 with Nielsen's
+// damping update) and the robust losses are optim::EvaluateLoss (Ceres' definitions).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Cholesky>
+#include <fmt/format.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/fit/fitter.h"
+
+namespace kinemo::fit {
+namespace {
+
+using optim::TerminationType;
+constexpr double kPi = AngleDof::kPi;
+// Marquardt diagonal clamp, as optim::LmOptions::min_diagonal (Ceres min_lm_diagonal).
+constexpr double kMinDiagonal = 1e-6;
+// Step acceptance threshold on the gain ratio, as optim::LmOptions::min_gain_ratio.
+constexpr double kMinGainRatio = 1e-3;
+constexpr double kMaxDamping = 1e32;
+
+Eigen::Vector3d RotationLog(const Eigen::Matrix3d& r) {
+  const Eigen::AngleAxisd aa(r);
+  return aa.angle() * aa.axis();
+}
+
+Eigen::Matrix3d OrthonormalisedRotation(const Eigen::Matrix3d& r) {
+  Eigen::Quaterniond q(r);
+  q.normalize();
+  return q.toRotationMatrix();
+}
+
+Eigen::Matrix3d Kabsch(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b,
+                       const Eigen::VectorXd& w) {
+  const Eigen::Matrix3d h = a * w.asDiagonal() * b.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
+  return svd.matrixV() * d * svd.matrixU().transpose();
+}
+
+bool IsTorso(const ModelJoint& joint, bool is_root_child) {
+  if (joint.parent < 0 || is_root_child) return true;
+  if (!joint.core) return false;
+  switch (*joint.core) {
+    case CoreJoint::kPelvis:
+    case CoreJoint::kSpine:
+    case CoreJoint::kNeck:
+    case CoreJoint::kHead:
+    case CoreJoint::kLeftShoulder:
+    case CoreJoint::kRightShoulder:
+    case CoreJoint::kLeftHip:
+    case CoreJoint::kRightHip: return true;
+    default: return false;
+  }
+}
+
+}  // namespace
+
+std::string_view ToString(ColdStartStrategy strategy) {
+  switch (strategy) {
+    case ColdStartStrategy::kZeroPose: return "zero_pose";
+    case ColdStartStrategy::kYawStarts: return "yaw_starts";
+    case ColdStartStrategy::kTorsoAlignment: return "torso_alignment";
+  }
+  return "?";
+}
+
+ColdStartStrategy ColdStartStrategyFromString(std::string_view name) {
+  for (auto s : {ColdStartStrategy::kZeroPose, ColdStartStrategy::kYawStarts,
+                 ColdStartStrategy::kTorsoAlignment})
+    if (ToString(s) == name) return s;
+  throw InvalidArgument(fmt::format(
+      "unknown cold-start strategy '{}' (known: zero_pose, yaw_starts, torso_alignment)", name));
+}
+
+std::string_view ToString(FitMode mode) { return mode == FitMode::kOnline ? "online" : "batch"; }
+
+FitMode FitModeFromString(std::string_view name) {
+  if (name == "online") return FitMode::kOnline;
+  if (name == "batch") return FitMode::kBatch;
+  throw InvalidArgument(fmt::format("unknown fit mode '{}' (known: online, batch)", name));
+}
+
+std::string_view ToString(ModelSkeleton skeleton) {
+  switch (skeleton) {
+    case ModelSkeleton::kAuto: return "auto";
+    case ModelSkeleton::kInputLayout: return "input";
+    case ModelSkeleton::kCore16: return "core16";
+  }
+  return "?";
+}
+
+ModelSkeleton ModelSkeletonFromString(std::string_view name) {
+  for (auto s : {ModelSkeleton::kAuto, ModelSkeleton::kInputLayout, ModelSkeleton::kCore16})
+    if (ToString(s) == name) return s;
+  throw InvalidArgument(
+      fmt::format("unknown model skeleton '{}' (known: auto, input, core16)", name));
+}
+
+bool FitOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = "FitOptions." + message;
+    return false;
+  };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!positive(ik_weight)) return fail(fmt::format("ik_weight must be > 0, got {}", ik_weight));
+  if (!positive(ik_loss_scale_m))
+    return fail(fmt::format("ik_loss_scale_m must be > 0, got {}", ik_loss_scale_m));
+  if (!non_negative(smoothness_weight))
+    return fail(fmt::format("smoothness_weight must be >= 0, got {}", smoothness_weight));
+  if (!non_negative(translation_smoothness_weight))
+    return fail(fmt::format("translation_smoothness_weight must be >= 0, got {}",
+                            translation_smoothness_weight));
+  if (!non_negative(depth_weight))
+    return fail(fmt::format("depth_weight must be >= 0, got {}", depth_weight));
+  if (!positive(depth_gate_m)) return fail(fmt::format("depth_gate_m must be > 0, got {}", depth_gate_m));
+  if (!std::isfinite(depth_surface_offset_m))
+    return fail("depth_surface_offset_m must be finite");
+  if (!non_negative(joint_limit_weight))
+    return fail(fmt::format("joint_limit_weight must be >= 0, got {}", joint_limit_weight));
+  if (!non_negative(pose_prior_weight))
+    return fail(fmt::format("pose_prior_weight must be >= 0, got {}", pose_prior_weight));
+  if (max_iterations < 1) return fail(fmt::format("max_iterations must be >= 1, got {}", max_iterations));
+  if (max_cold_start_iterations < 1)
+    return fail(fmt::format("max_cold_start_iterations must be >= 1, got {}",
+                            max_cold_start_iterations));
+  if (!non_negative(function_tolerance))
+    return fail(fmt::format("function_tolerance must be >= 0, got {}", function_tolerance));
+  if (!non_negative(parameter_tolerance))
+    return fail(fmt::format("parameter_tolerance must be >= 0, got {}", parameter_tolerance));
+  if (!positive(initial_damping))
+    return fail(fmt::format("initial_damping must be > 0, got {}", initial_damping));
+  if (!(min_confidence >= 0.0 && min_confidence < 1.0))
+    return fail(fmt::format("min_confidence must be in [0, 1), got {}", min_confidence));
+  if (min_visible_joints < 3)
+    return fail(fmt::format("min_visible_joints must be >= 3 (a rigid body needs 3 points), got {}",
+                            min_visible_joints));
+  if (!positive(tracking_loss_rms_m))
+    return fail(fmt::format("tracking_loss_rms_m must be > 0, got {}", tracking_loss_rms_m));
+  if (yaw_starts < 1 || yaw_starts > 360)
+    return fail(fmt::format("yaw_starts must be in [1, 360], got {}", yaw_starts));
+  if (batch_sweeps < 0 || batch_sweeps > 1000)
+    return fail(fmt::format("batch_sweeps must be in [0, 1000], got {}", batch_sweeps));
+  std::string model_error;
+  if (!model.IsValid(&model_error)) {
+    if (error) *error = "FitOptions.model: " + model_error;
+    return false;
+  }
+  return true;
+}
+
+struct FrameFitter::Impl {
+  std::shared_ptr<const KinematicModel> model;
+  FitOptions options;
+  int n = 0;  // solver DoFs
+  // Per joint: the solver DoFs that move it (translation, root rotation, ancestor angles).
+  std::vector<std::vector<int>> dofs_of_joint;
+  std::vector<double> torso_weight;
+  Pose pose, trial, scratch;
+  FkResult fk[2];
+  int current = 0;
+  Eigen::MatrixXd h, a;
+  Eigen::VectorXd g, delta;
+  Eigen::LLT<Eigen::MatrixXd> llt;
+  std::vector<Eigen::Vector3d> columns;
+  std::vector<double> residual_norms;
+  FrameFitSummary summary;
+  bool has_pose = false;
+  Pose previous;
+
+  Impl(std::shared_ptr<const KinematicModel> m, FitOptions o)
+      : model(std::move(m)), options(std::move(o)) {
+    if (!model) throw InvalidArgument("FrameFitter: no model");
+    std::string error;
+    if (!options.IsValid(&error)) throw InvalidArgument(error);
+    n = model->num_dofs();
+    const int joints = model->num_joints();
+    dofs_of_joint.resize(joints);
+    torso_weight.assign(joints, 0.0);
+    for (int j = 0; j < joints; ++j) {
+      auto& list = dofs_of_joint[j];
+      for (int d = 0; d < 6; ++d) list.push_back(d);
+      for (int angle : model->ancestor_angles(j)) list.push_back(6 + angle);
+      const ModelJoint& mj = model->joint(j);
+      const bool root_child = mj.parent >= 0 && model->joint(mj.parent).parent < 0;
+      torso_weight[j] = IsTorso(mj, root_child) ? 1.0 : 0.0;
+    }
+    pose = model->RestPose();
+    trial = pose;
+    scratch = pose;
+    previous = pose;
+    h.setZero(n, n);
+    a.setZero(n, n);
+    g.setZero(n);
+    delta.setZero(n);
+    llt = Eigen::LLT<Eigen::MatrixXd>(n);
+    columns.resize(n);
+    residual_norms.resize(joints);
+  }
+
+  bool Visible(const FrameObservation& obs, int j) const {
+    const double c = obs.confidences ? (*obs.confidences)[j] : 1.0;
+    return c > options.min_confidence && obs.positions->col(j).allFinite();
+  }
+  double Confidence(const FrameObservation& obs, int j) const {
+    return obs.confidences ? std::min(1.0, (*obs.confidences)[j]) : 1.0;
+  }
+
+  // Depth residual of joint j at its fitted position; false when E_d does not apply.
+  bool DepthResidual(const FrameObservation& obs, const Eigen::Vector3d& p, double* residual,
+                     Eigen::Matrix3d* jacobian) const {
+    Eigen::Vector2d pixel;
+    double depth = 0.0;
+    if (!obs.depth->Project(p, &pixel, &depth, jacobian)) return false;
+    const auto measured = obs.depth->MeasuredDepth(pixel);
+    if (!measured || !std::isfinite(*measured)) return false;
+    const double r = depth - (*measured + options.depth_surface_offset_m);
+    if (!std::isfinite(r) || std::abs(r) > options.depth_gate_m) return false;
+    *residual = r;
+    return true;
+  }
+
+  // E(x) for the pose whose forward kinematics is in `f` (paper eq. 4, see fitter.h).
+  double Energy(const Pose& x, const FkResult& f, const FrameObservation& obs,
+                const Pose* target, double smooth_scale) const {
+    const int joints = model->num_joints();
+    double ik = 0.0, depth = 0.0;
+    for (int j = 0; j < joints; ++j) {
+      if (!Visible(obs, j)) continue;
+      const double s = (f.position[j] - obs.positions->col(j)).squaredNorm();
+      double rho = 0.0, rho_d = 0.0;
+      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, s, &rho, &rho_d);
+      ik += Confidence(obs, j) * rho;
+      if (obs.depth && options.depth_weight > 0) {
+        double r = 0.0;
+        if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
+      }
+    }
+    double limits = 0.0, prior = 0.0, smooth = 0.0;
+    for (int k = 0; k < model->num_angles(); ++k) {
+      const AngleDof& dof = model->angle(k);
+      const double v = x.angles[k];
+      if (dof.has_limit) {
+        const double excess = v > dof.upper_rad ? v - dof.upper_rad
+                              : v < dof.lower_rad ? v - dof.lower_rad : 0.0;
+        limits += excess * excess;
+      }
+      prior += v * v;
+    }
+    if (target && smooth_scale > 0) {
+      smooth = options.smoothness_weight * (x.angles - target->angles).squaredNorm() +
+               options.smoothness_weight *
+                   RotationLog(target->root_rotation.transpose() * x.root_rotation).squaredNorm() +
+               options.translation_smoothness_weight *
+                   (x.root_translation - target->root_translation).squaredNorm();
+      smooth *= smooth_scale;
+    }
+    return 0.5 * (options.ik_weight * ik + options.depth_weight * depth +
+                  options.joint_limit_weight * limits + options.pose_prior_weight * prior + smooth);
+  }
+
+  // Gauss-Newton normal equations h, g at (x, f): lower triangle of h.
+  void BuildSystem(const Pose& x, const FkResult& f, const FrameObservation& obs,
+                   const Pose* target, double smooth_scale) {
+    h.setZero();
+    g.setZero();
+    const int joints = model->num_joints();
+    const int root = model->order().front();
+    for (int j = 0; j < joints; ++j) {
+      if (!Visible(obs, j)) continue;
+      const Eigen::Vector3d r = f.position[j] - obs.positions->col(j);
+      double rho = 0.0, rho_d = 0.0;
+      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, r.squaredNorm(), &rho, &rho_d);
+      const double w = options.ik_weight * Confidence(obs, j) * rho_d;
+      const auto& list = dofs_of_joint[j];
+      const int k = static_cast<int>(list.size());
+      const Eigen::Vector3d& p = f.position[j];
+      const Eigen::Vector3d from_root = p - f.position[root];
+      for (int i = 0; i < k; ++i) {
+        const int d = list[i];
+        if (d < 3) columns[i] = Eigen::Vector3d::Unit(d);
+        else if (d < 6) columns[i] = f.dof_axis[d].cross(from_root);
+        else columns[i] = f.dof_axis[d].cross(p - f.position[model->angle_joint(d - 6)]);
+      }
+      for (int i = 0; i < k; ++i) {
+        const Eigen::Vector3d wc = w * columns[i];
+        g[list[i]] += wc.dot(r);
+        for (int l = 0; l <= i; ++l) h(list[i], list[l]) += wc.dot(columns[l]);
+      }
+      if (obs.depth && options.depth_weight > 0) {
+        double dr = 0.0;
+        Eigen::Matrix3d jac;
+        if (DepthResidual(obs, p, &dr, &jac)) {
+          const Eigen::RowVector3d row = options.depth_weight * jac.row(2);
+          for (int i = 0; i < k; ++i) {
+            const double ji = jac.row(2).dot(columns[i]);
+            g[list[i]] += options.depth_weight * ji * dr;
+            for (int l = 0; l <= i; ++l) h(list[i], list[l]) += ji * row.dot(columns[l]);
+          }
+        }
+      }
+    }
+    for (int k = 0; k < model->num_angles(); ++k) {
+      const AngleDof& dof = model->angle(k);
+      const double v = x.angles[k];
+      const int d = 6 + k;
+      if (dof.has_limit && options.joint_limit_weight > 0) {
+        const double excess = v > dof.upper_rad ? v - dof.upper_rad
+                              : v < dof.lower_rad ? v - dof.lower_rad : 0.0;
+        if (excess != 0.0) {
+          h(d, d) += options.joint_limit_weight;
+          g[d] += options.joint_limit_weight * excess;
+        }
+      }
+      h(d, d) += options.pose_prior_weight;
+      g[d] += options.pose_prior_weight * v;
+    }
+    if (target && smooth_scale > 0) {
+      const double ws = options.smoothness_weight * smooth_scale;
+      const double wt = options.translation_smoothness_weight * smooth_scale;
+      for (int k = 0; k < model->num_angles(); ++k) {
+        h(6 + k, 6 + k) += ws;
+        g[6 + k] += ws * (x.angles[k] - target->angles[k]);
+      }
+      const Eigen::Vector3d phi = RotationLog(target->root_rotation.transpose() * x.root_rotation);
+      // Local increments: DoF 3 about Y, 4 about X, 5 about Z (ApplyIncrement); the
+      // derivative of the log is the identity to first order.
+      h(3, 3) += ws;
+      h(4, 4) += ws;
+      h(5, 5) += ws;
+      g[3] += ws * phi.y();
+      g[4] += ws * phi.x();
+      g[5] += ws * phi.z();
+      for (int d = 0; d < 3; ++d) {
+        h(d, d) += wt;
+        g[d] += wt * (x.root_translation[d] - target->root_translation[d]);
+      }
+    }
+  }
+
+  void Residuals(const FkResult& f, const FrameObservation& obs, FrameFitSummary* s) {
+    int visible = 0;
+    double sum = 0.0;
+    for (int j = 0; j < model->num_joints(); ++j) {
+      if (!Visible(obs, j)) continue;
+      const double e = (f.position[j] - obs.positions->col(j)).norm();
+      residual_norms[visible++] = e;
+      sum += e * e;
+    }
+    s->visible_joints = visible;
+    s->rms_residual_m = visible ? std::sqrt(sum / visible) : 0.0;
+    if (visible) {
+      auto mid = residual_norms.begin() + visible / 2;
+      std::nth_element(residual_norms.begin(), mid, residual_norms.begin() + visible);
+      s->median_residual_m = *mid;
+    }
+  }
+
+  // LM from `start`; result in `pose` / fk[current]. Adds to s->iterations.
+  void Solve(const Pose& start, const FrameObservation& obs, const Pose* target,
+             double smooth_scale, int max_iterations, FrameFitSummary* s) {
+    pose = start;
+    ForwardKinematics(*model, pose, &fk[current]);
+    double cost = Energy(pose, fk[current], obs, target, smooth_scale);
+    s->initial_cost = cost;
+    if (!std::isfinite(cost)) {
+      s->termination = TerminationType::kEvaluationFailed;
+      s->message = "energy is not finite at the start pose";
+      s->final_cost = cost;
+      return;
+    }
+    BuildSystem(pose, fk[current], obs, target, smooth_scale);
+    double mu = options.initial_damping * std::max(h.diagonal().maxCoeff(), kMinDiagonal);
+    double nu = 2.0;
+    s->termination = TerminationType::kMaxIterations;
+    s->message = "reached the iteration limit";
+    for (int it = 0; it < max_iterations; ++it) {
+      ++s->iterations;
+      a = h;
+      for (int d = 0; d < n; ++d) a(d, d) += mu * std::max(h(d, d), kMinDiagonal);
+      llt.compute(a);
+      if (llt.info() != Eigen::Success) {
+        mu *= nu;
+        nu *= 2;
+        if (mu > kMaxDamping) {
+          s->termination = TerminationType::kNumericalFailure;
+          s->message = "damped normal equations not positive definite";
+          break;
+        }
+        continue;
+      }
+      delta = -g;
+      llt.solveInPlace(delta);
+      if (!delta.allFinite()) {
+        s->termination = TerminationType::kNumericalFailure;
+        s->message = "step is not finite";
+        break;
+      }
+      if (delta.lpNorm<Eigen::Infinity>() <= options.parameter_tolerance) {
+        s->termination = TerminationType::kParameterTolerance;
+        s->message = "step below parameter_tolerance";
+        break;
+      }
+      trial = pose;
+      ApplyIncrement(*model, delta.data(), &trial);
+      const int other = 1 - current;
+      ForwardKinematics(*model, trial, &fk[other]);
+      const double trial_cost = Energy(trial, fk[other], obs, target, smooth_scale);
+      const double predicted =
+          -delta.dot(g) - 0.5 * delta.dot(h.selfadjointView<Eigen::Lower>() * delta);
+      const double gain = predicted > 0 ? (cost - trial_cost) / predicted : -1.0;
+      if (std::isfinite(trial_cost) && gain > kMinGainRatio) {
+        const double decrease = cost - trial_cost;
+        std::swap(pose, trial);
+        pose.root_rotation = OrthonormalisedRotation(pose.root_rotation);
+        current = other;
+        cost = trial_cost;
+        mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * gain - 1.0, 3));
+        nu = 2.0;
+        if (decrease <= options.function_tolerance * cost) {
+          s->termination = TerminationType::kFunctionTolerance;
+          s->message = "energy decrease below function_tolerance";
+          break;
+        }
+        BuildSystem(pose, fk[current], obs, target, smooth_scale);
+      } else {
+        mu *= nu;
+        nu *= 2;
+        if (mu > kMaxDamping) {
+          s->termination = TerminationType::kNoProgress;
+          s->message = "no acceptable step";
+          break;
+        }
+      }
+    }
+    // Keep fk consistent with the (re-orthonormalised) pose.
+    ForwardKinematics(*model, pose, &fk[current]);
+    s->final_cost = cost;
+  }
+
+  // Checks the observation; false (and a summary) when it cannot be fitted.
+  bool CheckObservation(const FrameObservation& obs, FrameFitSummary* s) {
+    const int joints = model->num_joints();
+    if (!obs.positions || obs.positions->cols() != joints ||
+        (obs.confidences && obs.confidences->size() != joints)) {
+      s->termination = TerminationType::kInvalidOptions;
+      s->message = "observation has the wrong number of joints for the model";
+      return false;
+    }
+    int visible = 0;
+    for (int j = 0; j < joints; ++j) {
+      if (obs.confidences && !std::isfinite((*obs.confidences)[j])) {
+        s->termination = TerminationType::kEvaluationFailed;
+        s->message = "observation has a non-finite confidence";
+        return false;
+      }
+      if (Visible(obs, j)) ++visible;
+    }
+    s->visible_joints = visible;
+    if (visible < options.min_visible_joints) {
+      s->termination = TerminationType::kEvaluationFailed;
+      s->message = "too few visible joints to fit";
+      return false;
+    }
+    return true;
+  }
+
+  Eigen::Vector3d StartTranslation(const FrameObservation& obs) const {
+    const int root = model->order().front();
+    if (Visible(obs, root)) return obs.positions->col(root);
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int count = 0;
+    for (int j = 0; j < model->num_joints(); ++j)
+      if (Visible(obs, j)) {
+        sum += obs.positions->col(j);
+        ++count;
+      }
+    return sum / std::max(count, 1);
+  }
+
+  // One cold-start LM run from a root rotation; keeps the best (lowest median residual,
+  // energy as tie-break) in `best`.
+  void TryStart(const Eigen::Matrix3d& rotation, const FrameObservation& obs, FrameFitSummary* s,
+                Pose* best, FrameFitSummary* best_summary, bool* have_best) {
+    scratch = model->RestPose();
+    scratch.root_rotation = rotation;
+    scratch.root_translation = StartTranslation(obs);
+    FrameFitSummary run;
+    Solve(scratch, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
+    s->iterations += run.iterations;
+    Residuals(fk[current], obs, &run);
+    if (!*have_best || run.final_cost < best_summary->final_cost) {
+      *best = pose;
+      *best_summary = run;
+      *have_best = true;
+    }
+  }
+
+  void ColdStart(const FrameObservation& obs, FrameFitSummary* s) {
+    Pose best = pose;
+    FrameFitSummary best_summary;
+    bool have_best = false;
+    auto yaw_starts = [&] {
+      for (int k = 0; k < options.yaw_starts; ++k) {
+        const double yaw = 2.0 * kPi * k / options.yaw_starts;
+        TryStart(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix(), obs, s,
+                 &best, &best_summary, &have_best);
+      }
+    };
+    switch (options.cold_start) {
+      case ColdStartStrategy::kZeroPose:
+        TryStart(Eigen::Matrix3d::Identity(), obs, s, &best, &best_summary, &have_best);
+        break;
+      case ColdStartStrategy::kYawStarts: yaw_starts(); break;
+      case ColdStartStrategy::kTorsoAlignment: {
+        // Rest pose at the origin vs the observation around its root estimate.
+        const Pose rest = model->RestPose();
+        ForwardKinematics(*model, rest, &fk[1 - current]);
+        const FkResult& rf = fk[1 - current];
+        const int joints = model->num_joints();
+        const int root = model->order().front();
+        const Eigen::Vector3d centre = StartTranslation(obs);
+        Eigen::Matrix3Xd from(3, joints), to(3, joints);
+        Eigen::VectorXd w = Eigen::VectorXd::Zero(joints);
+        int used = 0;
+        for (int j = 0; j < joints; ++j) {
+          from.col(j) = rf.position[j] - rf.position[root];
+          to.col(j) = Visible(obs, j) ? Eigen::Vector3d(obs.positions->col(j) - centre)
+                                      : Eigen::Vector3d::Zero();
+          if (Visible(obs, j) && torso_weight[j] > 0 && j != root) {
+            w[j] = torso_weight[j] * Confidence(obs, j);
+            ++used;
+          }
+        }
+        Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+        if (used >= 2) rotation = Kabsch(from, to, w);
+        TryStart(rotation, obs, s, &best, &best_summary, &have_best);
+        if (!(best_summary.median_residual_m <= options.tracking_loss_rms_m)) yaw_starts();
+        break;
+      }
+    }
+    pose = best;
+    ForwardKinematics(*model, pose, &fk[current]);
+    const int iterations = s->iterations;
+    *s = best_summary;
+    s->iterations = iterations;
+    s->cold_start = true;
+  }
+
+  void Finish(std::chrono::steady_clock::time_point start, FrameFitSummary* s) {
+    s->time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+};
+
+FrameFitter::FrameFitter(std::shared_ptr<const KinematicModel> model, FitOptions options)
+    : impl_(std::make_unique<Impl>(std::move(model), std::move(options))) {}
+FrameFitter::~FrameFitter() = default;
+FrameFitter::FrameFitter(FrameFitter&&) noexcept = default;
+FrameFitter& FrameFitter::operator=(FrameFitter&&) noexcept = default;
+
+const FrameFitSummary& FrameFitter::FitNext(const FrameObservation& observation) {
+  Impl& m = *impl_;
+  const auto start = std::chrono::steady_clock::now();
+  m.summary = FrameFitSummary{};
+  if (!m.CheckObservation(observation, &m.summary)) {
+    m.Finish(start, &m.summary);
+    return m.summary;
+  }
+  if (!m.has_pose) {
+    m.ColdStart(observation, &m.summary);
+  } else {
+    m.previous = m.pose;
+    m.Solve(m.previous, observation, &m.previous, 1.0, m.options.max_iterations, &m.summary);
+    m.Residuals(m.fk[m.current], observation, &m.summary);
+    if (!(m.summary.median_residual_m <= m.options.tracking_loss_rms_m)) {
+      // Tracking lost: the global stage; the better of both by median residual.
+      const Pose warm = m.pose;
+      const FrameFitSummary warm_summary = m.summary;
+      FrameFitSummary cold = warm_summary;
+      m.ColdStart(observation, &cold);
+      cold.iterations += 0;
+      if (cold.median_residual_m < warm_summary.median_residual_m) {
+        m.summary = cold;
+      } else {
+        m.pose = warm;
+        ForwardKinematics(*m.model, m.pose, &m.fk[m.current]);
+        m.summary = warm_summary;
+        m.summary.iterations = cold.iterations;
+        m.summary.cold_start = true;
+      }
+      m.summary.tracking_lost = true;
+    }
+  }
+  m.has_pose = m.summary.fitted() || m.has_pose;
+  m.Finish(start, &m.summary);
+  return m.summary;
+}
+
+const FrameFitSummary& FrameFitter::FitFrom(const Pose& start, const FrameObservation& observation,
+                                            const Pose* smoothness_target,
+                                            double smoothness_scale) {
+  Impl& m = *impl_;
+  const auto begin = std::chrono::steady_clock::now();
+  m.summary = FrameFitSummary{};
+  if (start.angles.size() != m.model->num_angles()) {
+    m.summary.termination = TerminationType::kInvalidOptions;
+    m.summary.message = "start pose does not belong to the model";
+  } else if (m.CheckObservation(observation, &m.summary)) {
+    m.Solve(start, observation, smoothness_target, smoothness_scale, m.options.max_iterations,
+            &m.summary);
+    m.Residuals(m.fk[m.current], observation, &m.summary);
+    m.has_pose = true;
+  }
+  m.Finish(begin, &m.summary);
+  return m.summary;
+}
+
+const FrameFitSummary& FrameFitter::ColdStart(const FrameObservation& observation) {
+  Impl& m = *impl_;
+  const auto start = std::chrono::steady_clock::now();
+  m.summary = FrameFitSummary{};
+  if (m.CheckObservation(observation, &m.summary)) {
+    m.ColdStart(observation, &m.summary);
+    m.has_pose = true;
+  }
+  m.Finish(start, &m.summary);
+  return m.summary;
+}
+
+const Pose& FrameFitter::pose() const { return impl_->pose; }
+const FkResult& FrameFitter::fk() const { return impl_->fk[impl_->current]; }
+const KinematicModel& FrameFitter::model() const { return *impl_->model; }
+const FitOptions& FrameFitter::options() const { return impl_->options; }
+bool FrameFitter::has_pose() const { return impl_->has_pose; }
+void FrameFitter::Reset() {
+  impl_->has_pose = false;
+  impl_->pose = impl_->model->RestPose();
+}
+
+}  // namespace kinemo::fit

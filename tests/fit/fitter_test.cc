@@ -1,0 +1,366 @@
+#include "kinemo/fit/fitter.h"
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/io/motion_io.h"
+#include "test_util.h"
+
+namespace kinemo::fit {
+namespace {
+
+using ::testing::HasSubstr;
+constexpr double kDeg = AngleDof::kPi / 180.0;
+
+double Mpjpe(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b) {
+  return (a - b).colwise().norm().mean();
+}
+
+Motion MotionOf(const KinematicModel& model, const std::vector<Pose>& poses) {
+  Motion motion(model.layout_ptr(), 30);
+  for (const Pose& p : poses) motion.AppendFrame(testing::Positions(model, p));
+  return motion;
+}
+
+TEST(FrameFitter, RecoversAKnownPoseFromNoisyObservationsWithMissingJoints) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  double ratio_sum = 0.0;
+  const int trials = 20;
+  for (int trial = 0; trial < trials; ++trial) {
+    const Pose truth = testing::PlausiblePose(*model, 0.6, 0.5 * trial, &rng);
+    const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+    Eigen::Matrix3Xd observed = clean;
+    for (int j = 0; j < observed.cols(); ++j)
+      for (int k = 0; k < 3; ++k) observed(k, j) += noise(rng);
+    observed.col(8).setConstant(std::nan(""));  // left wrist missing
+    FrameFitter fitter(model, FitOptions{});
+    const auto& s = fitter.ColdStart({&observed, nullptr, nullptr});
+    ASSERT_TRUE(s.fitted()) << s.message;
+    EXPECT_EQ(s.visible_joints, 15);
+    Eigen::Matrix3Xd fitted = testing::Positions(*model, fitter.pose());
+    // The missing wrist is not observable (its forearm's flexion is a guess): left out.
+    fitted.col(8) = clean.col(8);
+    Eigen::Matrix3Xd raw_observed = observed;
+    raw_observed.col(8) = clean.col(8);
+    const double raw = (raw_observed - clean).colwise().norm().sum() / 15;
+    const double error = (fitted - clean).colwise().norm().sum() / 15;
+    // 1 cm per axis noise is ~1.6 cm per joint. A least-squares fit of p = 27 parameters
+    // to m = 45 coordinates keeps sqrt(p / m) = 0.77 of the noise (RMS).
+    EXPECT_LT(error, raw) << "trial " << trial;
+    ratio_sum += error / raw;
+  }
+  EXPECT_LT(ratio_sum / trials, 0.85);
+}
+
+TEST(FrameFitter, ExactObservationsGiveTheExactPose) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(12);
+  const Pose truth = testing::PlausiblePose(*model, 0.5, 1.0, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  FitOptions options;
+  options.pose_prior_weight = 0.0;
+  options.max_cold_start_iterations = 200;
+  FrameFitter fitter(model, options);
+  fitter.ColdStart({&clean, nullptr, nullptr});
+  EXPECT_LT(Mpjpe(testing::Positions(*model, fitter.pose()), clean), 1e-4);
+}
+
+TEST(FrameFitter, ColdStartFindsTheBodyAtEveryYaw) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(13);
+  for (ColdStartStrategy strategy :
+       {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kYawStarts}) {
+    int success = 0, total = 0;
+    for (int yaw_deg = 0; yaw_deg < 360; yaw_deg += 20) {
+      const Pose truth = testing::PlausiblePose(*model, 0.5, yaw_deg * kDeg, &rng);
+      const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+      FitOptions options;
+      options.cold_start = strategy;
+      FrameFitter fitter(model, options);
+      fitter.ColdStart({&clean, nullptr, nullptr});
+      ++total;
+      if (Mpjpe(testing::Positions(*model, fitter.pose()), clean) < 0.01) ++success;
+    }
+    EXPECT_EQ(success, total) << ToString(strategy);
+  }
+}
+
+TEST(FrameFitter, OutlierJointsAreDownWeightedByTheRobustLoss) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(14);
+  const Pose truth = testing::PlausiblePose(*model, 0.5, 0.4, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  Eigen::Matrix3Xd observed = clean;
+  observed.col(2) += Eigen::Vector3d(0.35, 0.1, 0);   // neck 36 cm off
+  observed.col(11) += Eigen::Vector3d(0.0, 0.3, 0.2);  // right hip 36 cm off
+  FrameFitter robust(model, FitOptions{});
+  robust.ColdStart({&observed, nullptr, nullptr});
+  FitOptions plain_options;
+  plain_options.ik_loss = optim::LossType::kTrivial;
+  FrameFitter plain(model, plain_options);
+  plain.ColdStart({&observed, nullptr, nullptr});
+  Eigen::Matrix3Xd robust_p = testing::Positions(*model, robust.pose());
+  Eigen::Matrix3Xd plain_p = testing::Positions(*model, plain.pose());
+  // The robust fit is not dragged by the outliers.
+  EXPECT_LT(Mpjpe(robust_p, clean), 0.01);
+  EXPECT_LT(Mpjpe(robust_p, clean), 0.5 * Mpjpe(plain_p, clean));
+}
+
+TEST(FrameFitter, OnlineTrackingIsWarmStartedAndSmooth) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(15);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  Pose a = testing::PlausiblePose(*model, 0.5, 0.0, &rng);
+  Pose b = testing::PlausiblePose(*model, 0.5, 1.0, &rng);
+  FrameFitter fitter(model, FitOptions{});
+  double raw_error = 0.0, fit_error = 0.0;
+  int cold = 0;
+  const int frames = 60;
+  for (int f = 0; f < frames; ++f) {
+    const double t = f / double(frames - 1);
+    Pose truth = a;
+    truth.angles = (1 - t) * a.angles + t * b.angles;
+    truth.root_rotation = Eigen::AngleAxisd(t, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+    Eigen::Matrix3Xd observed = clean;
+    for (int j = 0; j < observed.cols(); ++j)
+      for (int k = 0; k < 3; ++k) observed(k, j) += noise(rng);
+    const auto& s = fitter.FitNext({&observed, nullptr, nullptr});
+    ASSERT_TRUE(s.fitted()) << s.message;
+    if (s.cold_start) ++cold;
+    if (f > 0) EXPECT_LE(s.iterations, FitOptions{}.max_iterations);
+    raw_error += Mpjpe(observed, clean);
+    fit_error += Mpjpe(testing::Positions(*model, fitter.pose()), clean);
+  }
+  EXPECT_EQ(cold, 1);  // only the first frame
+  EXPECT_LT(fit_error, 0.7 * raw_error);
+}
+
+TEST(FrameFitter, DepthTermCorrectsDepthErrorsOfTheObservations) {
+  // Observed joints are displaced 8 cm along the camera axis (a lifted 2D detection with
+  // a depth bias); the depth image shows the true surface (the joint depths). With E_d the
+  // fit moves back to the true depth.
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(16);
+  Pose truth = testing::PlausiblePose(*model, 0.4, 3.0, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  // Depth image: per pixel, the depth of the nearest true joint's projection (within 15 px).
+  testing::PinholeDepth camera([&](const Eigen::Vector2d& pixel) -> std::optional<double> {
+    testing::PinholeDepth probe([](const Eigen::Vector2d&) { return std::nullopt; });
+    double best = 15.0;
+    std::optional<double> depth;
+    for (int j = 0; j < clean.cols(); ++j) {
+      Eigen::Vector2d px;
+      double d = 0;
+      probe.Project(clean.col(j), &px, &d, nullptr);
+      if ((px - pixel).norm() < best) {
+        best = (px - pixel).norm();
+        depth = d;
+      }
+    }
+    return depth;
+  });
+  Eigen::Matrix3Xd observed = clean;
+  for (int j = 0; j < observed.cols(); ++j) observed.col(j) *= (clean(2, j) + 0.08) / clean(2, j);
+  FitOptions options;
+  options.depth_weight = 4.0;
+  FrameFitter with_depth(model, options);
+  with_depth.ColdStart({&observed, nullptr, &camera});
+  FrameFitter without(model, options);
+  without.ColdStart({&observed, nullptr, nullptr});
+  const double error_with = Mpjpe(testing::Positions(*model, with_depth.pose()), clean);
+  const double error_without = Mpjpe(testing::Positions(*model, without.pose()), clean);
+  EXPECT_GT(error_without, 0.05);
+  EXPECT_LT(error_with, 0.6 * error_without);
+}
+
+TEST(FrameFitter, BadObservationsGiveASummaryNotACrash) {
+  auto model = testing::AdultCoreModel();
+  FrameFitter fitter(model, FitOptions{});
+  Eigen::Matrix3Xd all_missing = Eigen::Matrix3Xd::Constant(3, kNumCoreJoints, std::nan(""));
+  const auto& s1 = fitter.FitNext({&all_missing, nullptr, nullptr});
+  EXPECT_EQ(s1.termination, optim::TerminationType::kEvaluationFailed);
+  EXPECT_THAT(s1.message, HasSubstr("too few visible joints"));
+  EXPECT_FALSE(fitter.has_pose());
+  Eigen::Matrix3Xd wrong(3, 5);
+  wrong.setZero();
+  const auto& s2 = fitter.FitNext({&wrong, nullptr, nullptr});
+  EXPECT_EQ(s2.termination, optim::TerminationType::kInvalidOptions);
+  EXPECT_THAT(s2.message, HasSubstr("wrong number of joints"));
+  const auto& s3 = fitter.FitNext({nullptr, nullptr, nullptr});
+  EXPECT_EQ(s3.termination, optim::TerminationType::kInvalidOptions);
+  Eigen::Matrix3Xd ok = testing::Positions(*model, model->RestPose());
+  Eigen::VectorXd nan_conf = Eigen::VectorXd::Ones(kNumCoreJoints);
+  nan_conf[3] = std::nan("");
+  const auto& s4 = fitter.FitNext({&ok, &nan_conf, nullptr});
+  EXPECT_THAT(s4.message, HasSubstr("non-finite confidence"));
+  // Huge coordinates: fitted or reported, never NaN in the pose.
+  Eigen::Matrix3Xd huge = ok.array() * 1e12;
+  const auto& s5 = fitter.FitNext({&huge, nullptr, nullptr});
+  (void)s5;
+  EXPECT_TRUE(fitter.pose().angles.allFinite());
+  EXPECT_TRUE(fitter.pose().root_rotation.allFinite());
+}
+
+TEST(FitOptions, InvalidOptionsAreRejectedWithTheFieldName) {
+  std::string error;
+  EXPECT_TRUE(FitOptions{}.IsValid(&error)) << error;
+  FitOptions o;
+  o.smoothness_weight = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("smoothness_weight"));
+  o = FitOptions{};
+  o.ik_loss_scale_m = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("ik_loss_scale_m"));
+  o = FitOptions{};
+  o.max_iterations = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = FitOptions{};
+  o.depth_weight = std::nan("");
+  EXPECT_FALSE(o.IsValid(&error));
+  o = FitOptions{};
+  o.model.min_confidence = -0.1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("FitOptions.model"));
+  o = FitOptions{};
+  o.min_visible_joints = 2;
+  EXPECT_THAT([&] { FrameFitter(testing::AdultCoreModel(), o); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("min_visible_joints")));
+  EXPECT_THROW(FitMotion(Motion(CoreLayout(), 30), o), InvalidArgument);
+  EXPECT_THAT([] { ColdStartStrategyFromString("pso"); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("torso_alignment")));
+  EXPECT_EQ(FitModeFromString("batch"), FitMode::kBatch);
+}
+
+TEST(FitMotion, BoneLengthsAreConstantAfterTheFit) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  std::vector<Pose> poses;
+  for (int f = 0; f < 40; ++f) poses.push_back(testing::PlausiblePose(*model, 0.3, 0.02 * f, &rng));
+  Motion motion = MotionOf(*model, poses);
+  Motion noisy(motion.layout_ptr(), 30);
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    Eigen::Matrix3Xd p = motion.frame(f);
+    for (int j = 0; j < p.cols(); ++j)
+      for (int k = 0; k < 3; ++k) p(k, j) += noise(rng);
+    noisy.AppendFrame(p);
+  }
+  for (FitMode mode : {FitMode::kOnline, FitMode::kBatch}) {
+    FitOptions options;
+    options.mode = mode;
+    const FitResult result = FitMotion(noisy, options);
+    ASSERT_EQ(result.fitted.num_frames(), 40);
+    EXPECT_EQ(result.failed_frames, 0);
+    // (1e-6, not 0: ComputeBoneLengthStats computes the variance as E[x^2] - E[x]^2.)
+    for (const auto& stats : ComputeBoneLengthStats(result.fitted))
+      EXPECT_LT(stats.coefficient_of_variation, 1e-6) << ToString(mode);
+    for (const auto& stats : ComputeBoneLengthStats(noisy)) EXPECT_GT(stats.coefficient_of_variation, 0.01);
+  }
+}
+
+TEST(FitMotion, BatchIsSmootherThanOnline) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(18);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  Motion noisy(model->layout_ptr(), 30);
+  const Pose base = testing::PlausiblePose(*model, 0.3, 0.0, &rng);
+  for (int f = 0; f < 30; ++f) {
+    Eigen::Matrix3Xd p = testing::Positions(*model, base);
+    for (int j = 0; j < p.cols(); ++j)
+      for (int k = 0; k < 3; ++k) p(k, j) += noise(rng);
+    noisy.AppendFrame(p);
+  }
+  auto jitter = [](const Motion& m) {
+    double sum = 0;
+    for (int f = 1; f + 1 < m.num_frames(); ++f)
+      sum += (Eigen::Matrix3Xd(m.frame(f + 1)) - 2 * Eigen::Matrix3Xd(m.frame(f)) +
+              Eigen::Matrix3Xd(m.frame(f - 1)))
+                 .colwise()
+                 .norm()
+                 .mean();
+    return sum;
+  };
+  FitOptions online;
+  FitOptions batch;
+  batch.mode = FitMode::kBatch;
+  const double j_online = jitter(FitMotion(noisy, online).fitted);
+  const double j_batch = jitter(FitMotion(noisy, batch).fitted);
+  EXPECT_LT(j_online, jitter(noisy));
+  EXPECT_LT(j_batch, j_online);
+}
+
+TEST(FitMotion, FitsARealKinectRecordingFrameByFrame) {
+  const std::filesystem::path file = std::filesystem::path(KINEMO_TEST_DATA_DIR) /
+                                     "ui-prmd/Segmented_Movements/Kinect/Positions/m07_s01_e01_positions.txt.gz";
+  ASSERT_TRUE(std::filesystem::exists(file)) << file;
+  const Motion motion = io::ReadMotion(file);
+  const FitResult result = FitMotion(motion, FitOptions{});
+  EXPECT_EQ(result.fitted.num_frames(), motion.num_frames());
+  EXPECT_EQ(result.failed_frames, 0);
+  EXPECT_LE(result.cold_starts, 2);  // the first frame, at most one recovery
+  EXPECT_EQ(result.fitted.layout().id(), motion.layout().id());
+  // Within a couple of centimetres of the sensor's joints on average.
+  EXPECT_LT(result.mpjpe_to_input_m, 0.03);
+  for (const auto& stats : ComputeBoneLengthStats(result.fitted))
+    EXPECT_LT(stats.coefficient_of_variation, 1e-6);
+}
+
+TEST(FitMotion, LayoutsWithoutAPelvisRootAreFittedOnTheirCoreSkeleton) {
+  // COCO-17 is rooted at the nose: the core-16 skeleton is fitted and mapped back; the
+  // eyes and ears follow the head rigidly.
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(19);
+  auto coco = GetLayout("coco17");
+  Motion motion(coco, 30);
+  for (int f = 0; f < 10; ++f) {
+    const Eigen::Matrix3Xd core = testing::Positions(*model, testing::PlausiblePose(*model, 0.3, 0.1 * f, &rng));
+    Eigen::Matrix3Xd p(3, coco->num_joints());
+    for (int i = 0; i < coco->num_joints(); ++i) p.col(i) = core.col(3) + Eigen::Vector3d(0.01 * i, 0, 0.05);
+    for (int c = 4; c < kNumCoreJoints; ++c) p.col(coco->core(static_cast<CoreJoint>(c)).joint_a) = core.col(c);
+    p.col(0) = core.col(3);  // nose = head
+    motion.AppendFrame(p);
+  }
+  EXPECT_THAT([&] { FitMotion(motion, FitOptions{.skeleton = ModelSkeleton::kInputLayout}); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("rooted at 'nose'")));
+  const FitResult result = FitMotion(motion, FitOptions{});
+  EXPECT_EQ(result.model->layout().id(), "core16");
+  EXPECT_EQ(result.fitted.layout().id(), "coco17");
+  EXPECT_EQ(result.failed_frames, 0);
+  for (int f = 0; f < 10; ++f)
+    for (int i = 0; i < coco->num_joints(); ++i) EXPECT_FALSE(result.fitted.is_missing(f, i));
+  EXPECT_LT(result.mpjpe_to_input_m, 0.03);
+}
+
+TEST(FitMotion, RejectsBadInput) {
+  EXPECT_THAT([] { FitMotion(Motion(CoreLayout(), 30)); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("no frames")));
+  Motion motion(CoreLayout(), 30);
+  motion.AppendFrame(testing::Positions(*testing::AdultCoreModel(), testing::AdultCoreModel()->RestPose()));
+  std::vector<const DepthObservation*> depth(3, nullptr);
+  EXPECT_THAT([&] { FitMotion(motion, {}, &depth); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("3 depth observations for 1 frames")));
+}
+
+TEST(FitMotion, AngleTableHasOneColumnPerAngle) {
+  auto model = testing::AdultCoreModel();
+  const auto names = AngleColumnNames(*model);
+  ASSERT_EQ(static_cast<int>(names.size()), model->num_dofs());
+  EXPECT_EQ(names[0], "root.yaw");
+  Pose pose = model->RestPose();
+  pose.angles[model->joint(6).first_angle] = 90 * kDeg;
+  const Eigen::VectorXd row = AngleRow(*model, pose);
+  EXPECT_NEAR(row[6 + model->joint(6).first_angle], 90.0, 1e-9);
+  EXPECT_EQ(names[6 + model->joint(6).first_angle], "left_elbow.flexion");
+}
+
+}  // namespace
+}  // namespace kinemo::fit
