@@ -1,0 +1,88 @@
+// The UI-PRMD verdict and recognition experiment (issue 6; `kinemo experiment uiprmd`).
+//
+// Works on any directory laid out like UI-PRMD (Segmented_Movements/Kinect/Positions/
+// mXX_sYY_eZZ_positions.txt.gz and Incorrect_Segmented_Movements/.../*_inc.txt.gz) and any
+// movement ids found there. Protocols (leave-one-subject-out over the subjects found):
+//  - cross-subject: per fold, the template is built from the training subjects' correct
+//    recordings and its score model / threshold calibrated on the training subjects'
+//    correct and incorrect recordings only; every recording of the test subject is judged.
+//  - personal reference: the same population template, personalised with the test
+//    subject's first half of correct repetitions (by repetition id); the subject's other
+//    correct and all incorrect repetitions are judged with the personal model (itself
+//    calibrated by simulating personal references on the training subjects).
+//  - recognition: the test subject's recordings against the library of every movement's
+//    fold template (nearest template, no rejection), confusion matrix.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "kinemo/eval/action_spec.h"
+
+namespace kinemo::eval {
+
+struct UiPrmdExperimentOptions {
+  std::filesystem::path data_dir;
+  std::vector<std::string> movements;  // empty = every movement id found
+  // Directory of action specs; a spec whose dataset_movement matches a movement id is used
+  // for it. Movements without a spec (or all, with force_generic) use the generic spec.
+  std::filesystem::path actions_dir;
+  bool force_generic = false;
+  bool personal = true;
+  bool recognition = true;
+  bool IsValid(std::string* error) const;
+};
+
+struct BinaryCounts {
+  int true_positive = 0;   // incorrect judged "not standard"
+  int false_negative = 0;  // incorrect judged "standard"
+  int true_negative = 0;   // correct judged "standard"
+  int false_positive = 0;  // correct judged "not standard"
+  int total() const { return true_positive + false_negative + true_negative + false_positive; }
+  double accuracy() const;
+  double sensitivity() const;  // share of incorrect executions caught
+  double specificity() const;  // share of correct executions accepted
+  double balanced_accuracy() const { return 0.5 * (sensitivity() + specificity()); }
+};
+
+struct MovementResult {
+  std::string movement;
+  std::string spec_id;
+  bool generic = false;
+  int subjects = 0, correct_recordings = 0, incorrect_recordings = 0;
+  BinaryCounts cross_subject;
+  BinaryCounts personal;
+  std::vector<std::string> selected_features_first_fold;
+  double mean_evaluation_ms = 0;  // from parsed motion to verdict
+  double build_s = 0;             // time to build and calibrate all fold templates
+};
+
+struct RecognitionExperimentResult {
+  std::vector<std::string> labels;
+  Eigen::MatrixXi confusion;  // rows = true movement, cols = recognised
+  int correct_only_hits = 0, correct_only_total = 0;
+  double accuracy() const;
+  double correct_only_accuracy() const;
+};
+
+struct UiPrmdExperimentResult {
+  std::vector<MovementResult> movements;
+  RecognitionExperimentResult recognition;
+  std::string command;  // how to rerun, filled by the caller
+};
+
+using ProgressCallback = std::function<void(const std::string&)>;
+
+// Throws IoError when data_dir has no UI-PRMD layout or a requested movement is absent.
+UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& options,
+                                           const ProgressCallback& progress = {});
+
+std::string UiPrmdResultsMarkdown(const UiPrmdExperimentResult& result);
+std::string UiPrmdResultsJson(const UiPrmdExperimentResult& result);
+
+}  // namespace kinemo::eval

@@ -1,0 +1,4 @@
+kinemo_add_module(eval
+  SOURCES features.cc action_spec.cc internal.cc template.cc evaluate.cc
+  DEPS kinemo::core kinemo::io kinemo::signal kinemo::dtw
+  PRIVATE_DEPS nlohmann_json::nlohmann_json fmt::fmt)

@@ -1,0 +1,3 @@
+kinemo_add_module(signal
+  SOURCES filters.cc
+  DEPS kinemo::core)
