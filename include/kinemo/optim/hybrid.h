@@ -61,7 +61,7 @@ struct HybridOptions {
   GlobalStage global_stage = GlobalStage::kPso;
   // Variables the global stage searches (empty: all). The fitter searches only the root
   // rotation (issue 4: PSO over all 54 skeleton variables seeded LM worse than zero pose).
-  std::vector<int> global_variables;
+  std::vector<int> global_variables = {};
   // Round cap. 10: on the test functions the rounds either succeed or stop improving
   // within a few (kinemo experiment optimizers); kNone always runs one round.
   int max_rounds = 10;
@@ -71,16 +71,16 @@ struct HybridOptions {
   double target_value = -std::numeric_limits<double>::infinity();
   // Whether LM is confined to the box too (the global stage always is).
   bool bound_local_stage = true;
-  PsoOptions pso;
-  MeaOptions mea;
-  LmOptions lm;
+  PsoOptions pso = {};
+  MeaOptions mea = {};
+  LmOptions lm = {};
   // Round r uses seed + r for its global stage, so runs are reproducible and rounds differ.
   std::uint64_t seed = 1;
   // Converts an LM cost to the objective's units for progress reports (default identity,
   // right when the objective is the LM cost; a test function's f is 2 * cost).
-  std::function<double(double)> cost_to_objective;
+  std::function<double(double)> cost_to_objective = nullptr;
   // Progress after every inner iteration (for curves). Not used to stop.
-  std::function<void(const HybridProgress&)> progress_callback;
+  std::function<void(const HybridProgress&)> progress_callback = nullptr;
 
   bool IsValid(std::string* error) const;
 };

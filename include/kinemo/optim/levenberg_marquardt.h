@@ -145,7 +145,7 @@ struct LmOptions {
   // The residual count must be a multiple of it.
   int residual_block_size = 1;
   // Called after every iteration; returning false stops the run (kUserStopped).
-  std::function<bool(const LmIterationSummary&)> iteration_callback;
+  std::function<bool(const LmIterationSummary&)> iteration_callback = nullptr;
 
   // True if every field is usable; otherwise false and a message naming the field.
   bool IsValid(std::string* error) const;
@@ -243,8 +243,8 @@ class LevenbergMarquardt {
 inline constexpr double kCentralDifferenceRelativeStep = 6.0555e-6;
 
 // Central-difference Jacobian of a residual function `bool f(const VectorXd& x, VectorXd*
-// r)` at x; step h_j = kCentralDifferenceRelativeStep * max(|x_j|, 1). Returns false if
-// any evaluation fails.
+// r)` at x; step h_j = kCentralDifferenceRelativeStep * |x_j| (or the bare constant for
+// x_j = 0). Returns false if any evaluation fails.
 template <typename ResidualFunction>
 bool NumericJacobian(ResidualFunction&& function, const Eigen::VectorXd& x,
                      Eigen::MatrixXd* jacobian);
@@ -606,7 +606,11 @@ bool NumericJacobian(ResidualFunction&& function, const Eigen::VectorXd& x,
                      Eigen::MatrixXd* jacobian) {
   Eigen::VectorXd point = x, forward, backward;
   for (Eigen::Index j = 0; j < x.size(); ++j) {
-    const double step = kCentralDifferenceRelativeStep * std::max(std::abs(x[j]), 1.0);
+    // Relative to |x_j| as in Ceres' NumericDiffCostFunction (an absolute floor would be
+    // far too coarse for parameters like NIST Misra1a's b2 = 5.5e-4); x_j = 0 gets an
+    // absolute step.
+    const double step =
+        x[j] != 0.0 ? kCentralDifferenceRelativeStep * std::abs(x[j]) : kCentralDifferenceRelativeStep;
     point[j] = x[j] + step;
     if (!function(static_cast<const Eigen::VectorXd&>(point), &forward)) return false;
     point[j] = x[j] - step;

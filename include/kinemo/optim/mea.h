@@ -53,8 +53,8 @@ struct MeaOptions {
   int maturity_generations = 10;
   bool include_start_point = true;
   std::uint64_t seed = 1;
-  PopulationStopping stopping;
-  std::function<bool(const GenerationSummary&)> iteration_callback;
+  PopulationStopping stopping = {};
+  std::function<bool(const GenerationSummary&)> iteration_callback = nullptr;
 
   bool IsValid(std::string* error) const;
 };

@@ -60,9 +60,9 @@ struct PsoOptions {
   // round", paper Fig. 1).
   bool include_start_point = true;
   std::uint64_t seed = 1;
-  PopulationStopping stopping;
+  PopulationStopping stopping = {};
   // Called after every generation; returning false stops (kUserStopped).
-  std::function<bool(const GenerationSummary&)> iteration_callback;
+  std::function<bool(const GenerationSummary&)> iteration_callback = nullptr;
 
   bool IsValid(std::string* error) const;
 };

@@ -21,10 +21,10 @@ namespace kinemo::optim {
 struct SearchSpace {
   // Full-size box (one entry per variable of x). Entries of active variables must be
   // finite (particles are initialised uniformly in it); the others are ignored.
-  Eigen::VectorXd lower;
-  Eigen::VectorXd upper;
+  Eigen::VectorXd lower = {};
+  Eigen::VectorXd upper = {};
   // Indices of the variables searched, each in [0, n) once; empty means all.
-  std::vector<int> active_variables;
+  std::vector<int> active_variables = {};
 
   // The indices actually searched (active_variables, or 0..n-1).
   std::vector<int> ActiveIndices(int dimension) const;
