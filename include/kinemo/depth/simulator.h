@@ -1,0 +1,162 @@
+// A virtual structured-light depth camera (Kinect v1 / PrimeSense class) that renders real
+// motions into kinemo recording folders, so the real lifting and fitting pipeline runs on
+// data with known ground truth (the paper's distance/angle experiment, Fig. 7).
+//
+// What it models (docs/DEPTH.md "Simulator", with sources):
+//  - the body as capsules around the bones of the common core (BodyCapsules), sized from
+//    anthropometric radii times a per-recording build factor; a wall behind the subject
+//    and the floor;
+//  - depth noise in the disparity domain: sigma_z = 1.425e-3 z^2 (Khoshelham & Elberink
+//    2012, Sensors 12(2):1437), part spatially correlated over the matching window, then
+//    disparity quantisation to 1/8 pixel (the same paper: depth resolution ~ z^2);
+//  - missing pixels: the projector's shadow beside foreground edges (its width follows from
+//    the baseline), dropouts at depth discontinuities, random dropouts, range limits;
+//  - self-occlusion through the z-buffer;
+//  - 2D keypoints by projecting the motion's joints, with detector-like pixel noise,
+//    lower confidence and more noise on occluded joints, random misses, and none outside
+//    the image.
+// This is our own model, not a recording rendered by other tools: results on it say how
+// the pipeline handles this model's effects, not how a real sensor behaves.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "kinemo/core/motion.h"
+#include "kinemo/depth/camera.h"
+#include "kinemo/depth/depth_image.h"
+#include "kinemo/depth/keypoints.h"
+#include "kinemo/depth/recording.h"
+
+namespace kinemo::depth {
+
+// A capsule: the points within radius_m of the segment a-b (a sphere when a == b).
+struct Capsule {
+  Eigen::Vector3d a;
+  Eigen::Vector3d b;
+  double radius_m = 0.0;
+};
+
+// The simple body model: capsules around the bones of the common core of `motion`'s frame
+// (world coordinates), radii times `build_scale`. `forward` is the body's horizontal
+// facing direction (for the feet). Core joints missing in the frame drop their capsules.
+// `joint_radius_m` (optional): per joint of the motion's layout, the largest radius of the
+// capsules that end at it (kDefaultJointRadiusM x build_scale for joints outside the core).
+std::vector<Capsule> BodyCapsules(const Motion& motion, int frame, double build_scale,
+                                  const Eigen::Vector3d& forward,
+                                  std::vector<double>* joint_radius_m = nullptr);
+inline constexpr double kDefaultJointRadiusM = 0.04;
+
+struct SimulatorOptions {
+  // Camera placement relative to the subject: horizontal distance from the subject's mean
+  // hip centre, and the viewing angle about the vertical axis (0 = in front, 90 = from the
+  // subject's left side). The paper's experiment: 1.5-4 m, 0-90 deg (METHOD.md section 3).
+  double distance_m = 3.0;
+  double angle_deg = 0.0;
+  // Height of the optical centre above the floor; 1.0 m is a tripod or TV-top placement.
+  // The camera looks at the mean hip centre.
+  double camera_height_m = 1.0;
+  // A wall this far behind the subject (measured from the hip centre, along the view).
+  double wall_behind_subject_m = 1.0;
+
+  // Depth camera: Kinect v1 IR camera at VGA: 640 x 480, focal length ~580 px (Khoshelham
+  // & Elberink 2012 calibrate 585.6 px; OpenNI reports 575.8), baseline 7.5 cm.
+  int width = 640;
+  int height = 480;
+  double focal_px = 580.0;
+  BrownConradyDistortion distortion;
+  double baseline_m = 0.075;
+  // Keypoints from a colour camera 2.5 cm beside the IR camera (Kinect v1 layout), so
+  // depth-to-colour registration runs; false: keypoints in depth pixels.
+  bool color_camera = false;
+  double color_focal_px = 525.0;  // Kinect v1 RGB at VGA (OpenNI default intrinsics)
+  double color_offset_m = 0.025;
+
+  // Noise: sigma_z = noise_coefficient_per_m * z^2 (Khoshelham & Elberink 2012). The share
+  // `correlated_noise_fraction` of the variance is spatially smooth over cells of
+  // noise_cell_px (structured light matches ~9 px windows, so neighbours share errors).
+  double noise_coefficient_per_m = 1.425e-3;
+  double correlated_noise_fraction = 0.6;
+  int noise_cell_px = 8;
+  // Disparity quantisation: Kinect v1 reports disparity in 1/8 pixel steps.
+  double disparity_step_px = 0.125;
+  // Missing pixels.
+  bool projector_shadow = true;
+  double edge_jump_m = 0.1;               // a depth discontinuity for dropouts and shadows
+  double edge_dropout_probability = 0.5;  // of a pixel beside a discontinuity
+  double random_dropout_probability = 0.002;
+  double min_range_m = 0.5;  // Kinect v1 (OpenNI) near limit
+  double max_range_m = 6.0;  // beyond: no measurement
+
+  // Keypoints: Gaussian pixel noise equal to keypoint_noise_m at the joint's depth
+  // (2 cm, roughly what 2D detectors such as OpenPose show on clean images; assumed).
+  double keypoint_noise_m = 0.02;
+  double occlusion_margin_m = 0.05;  // joint counts as occluded this far behind a surface
+  double occluded_confidence_factor = 0.35;
+  double occluded_noise_factor = 2.5;
+  double miss_probability = 0.02;    // a visible joint the detector misses
+  double min_confidence = 0.6;       // detected joints: uniform in [min, max]
+  double max_confidence = 0.95;
+
+  // Body build: radii times this factor; 0 = drawn per recording from the seed, uniform in
+  // [0.85, 1.2] (people differ; the lifter must not rely on one body size).
+  double build_scale = 0.0;
+  std::uint64_t seed = 1;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct SimulationSummary {
+  int frames = 0;
+  double build_scale = 1.0;
+  int keypoints = 0;
+  int occluded_keypoints = 0;
+  int out_of_view_keypoints = 0;
+  int missed_keypoints = 0;
+  double valid_depth_fraction = 0.0;  // mean over frames
+  double seconds = 0.0;
+};
+
+// Renders frames of one motion. Holds the camera set-up, the static background and the
+// random state: one simulator per thread.
+class DepthCameraSimulator {
+ public:
+  // Throws InvalidArgument when the options are invalid or the motion lacks the core
+  // joints the body model needs (hips, shoulders) in its frames.
+  DepthCameraSimulator(const Motion& motion, SimulatorOptions options);
+
+  const CameraCalibration& calibration() const { return calibration_; }
+  double build_scale() const { return build_scale_; }
+  // Renders frame `frame` of the motion: the noisy depth image (depth camera geometry) and
+  // the keypoints (colour pixels when the options ask for a colour camera).
+  void RenderFrame(int frame, DepthImage* depth, Keypoints2D* keypoints, SimulationSummary* summary = nullptr);
+  // The noise-free z-buffer of the last RenderFrame (metres, 0 = nothing), for tests.
+  const std::vector<float>& clean_depth() const { return clean_; }
+
+ private:
+  void RasteriseCapsule(const Capsule& capsule_world);
+
+  const Motion& motion_;
+  SimulatorOptions options_;
+  CameraCalibration calibration_;
+  RigidTransform camera_T_world_;
+  Eigen::Vector3d forward_;
+  double build_scale_ = 1.0;
+  std::vector<Eigen::Vector2f> rays_;  // per pixel (x/z, y/z)
+  std::vector<float> background_;      // wall and floor depth per pixel
+  std::vector<float> clean_;
+  std::vector<float> noise_cells_;
+  std::mt19937_64 rng_;
+};
+
+// Renders every frame into a recording folder (recording.json, depth/, keypoints/), with
+// the simulator's settings and the motion's metadata under "metadata".
+void SimulateRecording(const Motion& motion, const SimulatorOptions& options,
+                       const std::filesystem::path& directory,
+                       const RecordingWriterOptions& writer_options = {},
+                       SimulationSummary* summary = nullptr);
+
+}  // namespace kinemo::depth
