@@ -33,6 +33,7 @@ bool HybridOptions::IsValid(std::string* error) const {
   };
   if (max_rounds < 1) return fail("max_rounds must be >= 1");
   if (!(round_tolerance >= 0.0)) return fail("round_tolerance must be >= 0");
+  if (max_stalled_rounds < 0) return fail("max_stalled_rounds must be >= 0 (0: never stop)");
   if (std::isnan(target_value)) return fail("target_value is NaN");
   std::string inner;
   if (global_stage == GlobalStage::kPso && !pso.IsValid(&inner)) return fail("pso: " + inner);

@@ -11,8 +11,9 @@
 //   2. LM (levenberg_marquardt.h) on all variables from the global stage's best point.
 //   3. The LM result, if better than the best so far, becomes the best; it seeds round
 //      r + 1 ("the result seeds the next round", Fig. 1).
-//   Stop when the best objective is <= target_value, when a round improves the best by
-//   <= round_tolerance * |best| (converged), or after max_rounds.
+//   Stop when the best objective is <= target_value, after max_stalled_rounds rounds in a
+//   row that improve the best by <= round_tolerance * |best| (converged), or after
+//   max_rounds.
 //
 // ITERATIONS reported (and on the curves) = global-stage generations + LM iterations (step
 // attempts), summed over rounds; EVALUATIONS = objective calls of the global stage + LM
@@ -65,8 +66,12 @@ struct HybridOptions {
   // Round cap. 10: on the test functions the rounds either succeed or stop improving
   // within a few (kinemo experiment optimizers); kNone always runs one round.
   int max_rounds = 10;
-  // A round that improves the best by <= round_tolerance * |best| ends the run.
+  // A round "stalls" when it improves the best by <= round_tolerance * |best|; the run
+  // ends after max_stalled_rounds consecutive stalled rounds (0: never, so the run uses
+  // its whole round budget unless the target is reached - the right choice for
+  // multistart, whose restarts often do not improve).
   double round_tolerance = 1e-12;
+  int max_stalled_rounds = 1;
   // Stop as soon as the best objective is <= this (-infinity: never).
   double target_value = -std::numeric_limits<double>::infinity();
   // Whether LM is confined to the box too (the global stage always is).
@@ -148,6 +153,7 @@ HybridSummary SolveHybrid(Problem&& problem, Objective&& objective, const BoxBou
   const int max_rounds = options.global_stage == GlobalStage::kNone ? 1 : options.max_rounds;
   summary.termination_type = TerminationType::kMaxIterations;
   summary.message = "max_rounds reached";
+  int stalled_rounds = 0;
   for (int round = 1; round <= max_rounds; ++round) {
     HybridRound record;
     record.round = round;
@@ -230,9 +236,13 @@ HybridSummary SolveHybrid(Problem&& problem, Objective&& objective, const BoxBou
       summary.message = "LM: " + record.local.message;
       break;
     }
-    if (round > 1 && previous_best - best_value <= options.round_tolerance * std::abs(best_value)) {
+    if (round > 1 && previous_best - best_value <= options.round_tolerance * std::abs(best_value))
+      ++stalled_rounds;
+    else
+      stalled_rounds = 0;
+    if (options.max_stalled_rounds > 0 && stalled_rounds >= options.max_stalled_rounds) {
       summary.termination_type = TerminationType::kFunctionTolerance;
-      summary.message = "a round did not improve the best value (round_tolerance)";
+      summary.message = "max_stalled_rounds rounds did not improve the best value";
       break;
     }
   }
