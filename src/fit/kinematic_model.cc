@@ -336,6 +336,12 @@ KinematicModel::KinematicModel(LayoutPtr layout, const std::vector<double>& bone
     }
     mj.num_angles = num_angles() - mj.first_angle;
   }
+  for (const AngleDof& a : angles_) {
+    int code = 0;
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(std::abs(a.axis[k]) - 1.0) < 1e-15) code = (k + 1) * (a.axis[k] > 0 ? 1 : -1);
+    axis_code_.push_back(code);
+  }
   // Angles moving each joint: those of its strict ancestors.
   for (int j : order_) {
     const int p = joints_[j].parent;
@@ -455,6 +461,20 @@ KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& opt
   return KinematicModel(motion.layout_ptr(), lengths, directions);
 }
 
+namespace {
+// r <- r * R(axis, angle) for a coordinate axis (code = +-(1 + index)): two columns change.
+inline void RotateAboutCoordinateAxis(int code, double angle, Eigen::Matrix3d* r) {
+  const int k = std::abs(code) - 1;
+  const double theta = code > 0 ? angle : -angle;
+  const double c = std::cos(theta), s = std::sin(theta);
+  // The two columns spanning the plane of rotation, in right-handed order.
+  const int i = (k + 1) % 3, j = (k + 2) % 3;
+  const Eigen::Vector3d ci = r->col(i), cj = r->col(j);
+  r->col(i) = c * ci + s * cj;
+  r->col(j) = c * cj - s * ci;
+}
+}  // namespace
+
 void ForwardKinematics(const KinematicModel& model, const Pose& pose, FkResult* result) {
   KINEMO_CHECK(pose.angles.size() == model.num_angles());
   const Eigen::Matrix3d& root_r = pose.root_rotation;
@@ -473,9 +493,15 @@ void ForwardKinematics(const KinematicModel& model, const Pose& pose, FkResult* 
       r = parent_r;
       for (int k = 0; k < mj.num_angles; ++k) {
         const int a = mj.first_angle + k;
-        const Eigen::Vector3d& axis = model.angle(a).axis;
-        result->dof_axis[6 + a] = r * axis;
-        r = r * AxisRotation(axis, pose.angles[a]);
+        const int code = model.axis_code(a);
+        if (code != 0) {
+          result->dof_axis[6 + a] = code > 0 ? r.col(code - 1) : Eigen::Vector3d(-r.col(-code - 1));
+          RotateAboutCoordinateAxis(code, pose.angles[a], &r);
+        } else {
+          const Eigen::Vector3d& axis = model.angle(a).axis;
+          result->dof_axis[6 + a] = r * axis;
+          r = r * AxisRotation(axis, pose.angles[a]);
+        }
       }
     }
     result->rotation[j] = r;

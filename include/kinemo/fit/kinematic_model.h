@@ -138,6 +138,9 @@ class KinematicModel {
   const std::vector<int>& ancestor_angles(int j) const { return ancestor_angles_[j]; }
   // Pivot joint of an angle (the joint it belongs to).
   int angle_joint(int a) const { return angle_joint_[a]; }
+  // 1 + axis index (1 = X, 2 = Y, 3 = Z) with the axis' sign when an angle's axis is a
+  // coordinate axis, 0 otherwise (forward kinematics then rotates two columns only).
+  int axis_code(int a) const { return axis_code_[a]; }
 
   // The zero pose: rest directions, root at the origin.
   Pose RestPose() const;
@@ -147,6 +150,7 @@ class KinematicModel {
   std::vector<ModelJoint> joints_;
   std::vector<AngleDof> angles_;
   std::vector<int> angle_joint_;
+  std::vector<int> axis_code_;
   std::vector<int> order_;
   std::vector<std::vector<int>> ancestor_angles_;
 };
