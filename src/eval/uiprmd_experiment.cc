@@ -111,6 +111,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
   say(fmt::format("reading {} recordings", recordings.size()));
   for (auto& r : recordings) {
     r.motion = io::ReadMotion(r.path);
+    if (options.preprocess) r.motion = options.preprocess(r.motion);
   }
   const auto specs = LoadSpecsByMovement(options.actions_dir);
 

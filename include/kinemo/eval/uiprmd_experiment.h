@@ -22,6 +22,7 @@
 
 #include <Eigen/Core>
 
+#include "kinemo/core/motion.h"
 #include "kinemo/eval/action_spec.h"
 
 namespace kinemo::eval {
@@ -33,6 +34,9 @@ struct UiPrmdExperimentOptions {
   // for it. Movements without a spec (or all, with force_generic) use the generic spec.
   std::filesystem::path actions_dir;
   bool force_generic = false;
+  // Applied to every recording after reading and before features (e.g. a skeleton fit for
+  // the paper's ablation, Table 1); empty = the raw joints. Must be thread-safe.
+  std::function<Motion(const Motion&)> preprocess;
   bool personal = true;
   bool recognition = true;
   bool IsValid(std::string* error) const;
