@@ -125,6 +125,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
     auto it = specs.find(movement);
     const bool generic = options.force_generic || it == specs.end();
     ActionSpec spec = generic ? ActionSpec::Generic() : it->second;
+    if (options.adjust_spec) options.adjust_spec(&spec);
     mr.spec_id = spec.id;
     mr.generic = generic;
     std::vector<std::string> angles;

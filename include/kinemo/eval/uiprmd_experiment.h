@@ -37,6 +37,9 @@ struct UiPrmdExperimentOptions {
   // Applied to every recording after reading and before features (e.g. a skeleton fit for
   // the paper's ablation, Table 1); empty = the raw joints. Must be thread-safe.
   std::function<Motion(const Motion&)> preprocess;
+  // Applied to each movement's spec before use (e.g. another filter or template method for
+  // the comparisons of `kinemo experiment paper`); empty = the spec as loaded.
+  std::function<void(ActionSpec*)> adjust_spec;
   bool personal = true;
   bool recognition = true;
   bool IsValid(std::string* error) const;
