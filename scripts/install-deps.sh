@@ -13,6 +13,7 @@ packages=(
   libbenchmark-dev               # bench/
   zlib1g-dev                     # io: gzip'd UI-PRMD files
   libceres-dev                   # optim tests (reference solver), fit batch mode
+  libpagmo-dev                   # bench/optim_benchmark: PSO reference (optional)
   libopencv-dev                  # depth: PNG/JPEG images, calibration YAML
   libcpp-httplib-dev             # server
   libopenni2-dev                 # depth: optional OpenNI2 capture

@@ -88,14 +88,23 @@ class ActiveEvaluator {
   ActiveEvaluator(Objective& objective, const Eigen::VectorXd& base, std::vector<int> active,
                   long long max_evaluations)
       : objective_(objective), scratch_(base), active_(std::move(active)),
-        max_evaluations_(max_evaluations) {}
+        max_evaluations_(max_evaluations) {
+    all_active_ = static_cast<Eigen::Index>(active_.size()) == base.size();
+    for (std::size_t k = 0; all_active_ && k < active_.size(); ++k)
+      all_active_ = active_[k] == static_cast<int>(k);
+  }
 
-  // f at the base point with the active variables replaced by `values`.
-  template <typename Values>
-  double operator()(const Values& values) {
-    for (std::size_t k = 0; k < active_.size(); ++k) scratch_[active_[k]] = values[k];
+  // f at the base point with the active variables replaced by `values`. When every
+  // variable is active the values are passed straight through (no copy).
+  double operator()(const Eigen::VectorXd& values) {
     ++evaluations_;
-    const double value = objective_(static_cast<const Eigen::VectorXd&>(scratch_));
+    double value;
+    if (all_active_) {
+      value = objective_(values);
+    } else {
+      for (std::size_t k = 0; k < active_.size(); ++k) scratch_[active_[k]] = values[k];
+      value = objective_(static_cast<const Eigen::VectorXd&>(scratch_));
+    }
     return value == value ? value : std::numeric_limits<double>::infinity();
   }
   bool BudgetLeft() const { return max_evaluations_ <= 0 || evaluations_ < max_evaluations_; }
@@ -110,6 +119,7 @@ class ActiveEvaluator {
  private:
   Objective& objective_;
   Eigen::VectorXd scratch_;
+  bool all_active_ = false;
   std::vector<int> active_;
   long long max_evaluations_;
   long long evaluations_ = 0;
@@ -152,15 +162,16 @@ GlobalSearchSummary MinimizePso(Objective&& objective, const SearchSpace& space,
       objective, *x, active, options.stopping.max_evaluations);
   RandomSource random(options.seed);
 
-  // Column i is particle i (column-major: one particle's coordinates are contiguous).
-  Eigen::MatrixXd position(k, swarm), velocity(k, swarm), personal_best(k, swarm);
+  // One vector per particle, so the objective can read it without a copy.
+  std::vector<Eigen::VectorXd> position(swarm, Eigen::VectorXd(k));
+  Eigen::MatrixXd velocity(k, swarm);
   Eigen::VectorXd personal_value(swarm);
   for (int i = 0; i < swarm; ++i) {
     for (int d = 0; d < k; ++d) {
       const double start = (i == 0 && options.include_start_point)
                                ? std::clamp((*x)[active[d]], lower[d], upper[d])
                                : random.Uniform(lower[d], upper[d]);
-      position(d, i) = start;
+      position[i][d] = start;
       // "Half-diff" initial velocity (SPSO 2011, Clerc 2012): (U(l, u) - x) / 2.
       velocity(d, i) = 0.5 * (random.Uniform(lower[d], upper[d]) - start);
     }
@@ -168,13 +179,13 @@ GlobalSearchSummary MinimizePso(Objective&& objective, const SearchSpace& space,
   int best_particle = 0;
   int evaluated = 0;
   for (int i = 0; i < swarm && evaluate.BudgetLeft(); ++i, ++evaluated) {
-    personal_value[i] = evaluate(position.col(i));
+    personal_value[i] = evaluate(position[i]);
     if (personal_value[i] < personal_value[best_particle]) best_particle = i;
   }
   for (int i = evaluated; i < swarm; ++i)
     personal_value[i] = std::numeric_limits<double>::infinity();
-  personal_best = position;
-  Eigen::VectorXd global_best = personal_best.col(best_particle);
+  std::vector<Eigen::VectorXd> personal_best = position;
+  Eigen::VectorXd global_best = personal_best[best_particle];
   double global_value = personal_value[best_particle];
   summary.initial_value = global_value;
   std::vector<double> best_history{global_value};
@@ -197,12 +208,13 @@ GlobalSearchSummary MinimizePso(Objective&& objective, const SearchSpace& space,
     int generation_best = -1;
     for (int i = 0; i < swarm && evaluate.BudgetLeft(); ++i) {
       auto v = velocity.col(i);
-      auto p = position.col(i);
+      Eigen::VectorXd& p = position[i];
+      const Eigen::VectorXd& own_best = personal_best[i];
       for (int d = 0; d < k; ++d) {
         const double r1 = random.Uniform();
         const double r2 = random.Uniform();
         double speed = options.inertia * v[d] +
-                       options.cognitive * r1 * (personal_best(d, i) - p[d]) +
+                       options.cognitive * r1 * (own_best[d] - p[d]) +
                        options.social * r2 * (global_best[d] - p[d]);
         speed = std::clamp(speed, -max_speed[d], max_speed[d]);
         double next = p[d] + speed;
@@ -222,7 +234,7 @@ GlobalSearchSummary MinimizePso(Objective&& objective, const SearchSpace& space,
       const double value = evaluate(p);
       if (value < personal_value[i]) {
         personal_value[i] = value;
-        personal_best.col(i) = p;
+        personal_best[i] = p;
         if (value < global_value &&
             (generation_best < 0 || value < personal_value[generation_best]))
           generation_best = i;
@@ -230,7 +242,7 @@ GlobalSearchSummary MinimizePso(Objective&& objective, const SearchSpace& space,
     }
     if (generation_best >= 0) {
       global_value = personal_value[generation_best];
-      global_best = personal_best.col(generation_best);
+      global_best = personal_best[generation_best];
     }
     best_history.push_back(global_value);
     GenerationSummary progress{summary.generations, evaluate.evaluations(), global_value};
