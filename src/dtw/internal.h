@@ -43,6 +43,17 @@ double LocalCostRows(const RowA& a, const RowB& b, LocalDistance distance) {
   return distance == LocalDistance::kEuclidean ? std::sqrt(sum) : sum;
 }
 
+// Lower bounds without input validation (lower_bounds.cc), for the search's inner loop.
+double LbKimUnchecked(const SequenceRef& a, const SequenceRef& b, const Eigen::VectorXd& weights,
+                      LocalDistance distance);
+// Stops summing once the bound exceeds `stop_above` (the result is then still a valid
+// lower bound, just not the tightest).
+double LbKeoghUnchecked(const SequenceRef& a, const Eigen::MatrixXd& lower,
+                        const Eigen::MatrixXd& upper, const Eigen::VectorXd& weights,
+                        LocalDistance distance, double stop_above);
+void ComputeEnvelopeUnchecked(const SequenceRef& candidate, const WarpingWindow& window,
+                              Eigen::MatrixXd* lower, Eigen::MatrixXd* upper);
+
 // ---- The wavefront kernel (kernel.cc) ----------------------------------------------------
 // Rows of the DP are processed in strips of kStripRows; inside a strip the cells of one
 // anti-diagonal (one per row) are computed together in SIMD lanes, so the left/up/diagonal

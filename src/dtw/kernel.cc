@@ -51,14 +51,92 @@ static_assert(kStripRows % kLanes == 0);
 }
 
 struct Workspace {
-  std::vector<double> reversed_cols;  // dims x (cols + 2 * kStripRows)
+  std::vector<double> reversed_cols;  // dims x (cols + 2 * kStripRows), +inf padded
   std::vector<double> top;            // previous row: top[kStripRows + j + 1] = U(r0-1, j)
   std::vector<double> top_length;     // K of the same cells
   std::vector<double> strip_rows;     // dims x kStripRows values of the strip's rows
+  std::vector<double> tile;           // local costs of a block of diagonals, skewed
 };
 Workspace& ThreadWorkspace() {
   thread_local Workspace workspace;
   return workspace;
+}
+
+// Diagonals per cost tile: 64 x 16 doubles = 8 KiB, so the tile stays in L1 between the
+// cost pass and the DP pass.
+constexpr int kBlockDiagonals = 64;
+
+// Local costs of diagonals [t_first, t_last] of a strip into tile[(t - t_first) * H + h]
+// (cell (r0 + h, t - h)), +inf outside the window. The loops over h are plain contiguous
+// arrays, which GCC vectorises (including sqrt with -fno-math-errno) in every clone.
+template <bool kUnivariate, bool kSqrt, bool kSquare>
+[[gnu::always_inline]] inline void FillCostTile(const double* strip_rows, const double* reversed,
+                                                std::int64_t stride, int dims, int m, int t_first,
+                                                int t_last, const int* lane_lo, const int* lane_hi,
+                                                double* tile) {
+  constexpr int H = kStripRows;
+  const double* base = reversed + H + (m - 1);  // base - t + h: column frame t - h
+  int t = t_first;
+  if constexpr (!kUnivariate) {
+    // Four diagonals at a time: each row value a[h] is loaded once for four columns
+    // (column frame t+1-h is b[h-1] of diagonal t), which lifts the load-port bound of the
+    // d-dimensional difference loop. Differences, not |a|^2+|b|^2-2ab: exact zero for
+    // equal frames, no cancellation.
+    for (; t + 3 <= t_last; t += 4) {
+      double acc0[H] = {}, acc1[H] = {}, acc2[H] = {}, acc3[H] = {};
+      const double* col = base - t;
+      for (int k = 0; k < dims; ++k) {
+        const double* a = strip_rows + k * H;
+        const double* b = col + k * stride;
+        for (int h = 0; h < H; ++h) {
+          const double av = a[h];
+          const double d0 = av - b[h], d1 = av - b[h - 1], d2 = av - b[h - 2], d3 = av - b[h - 3];
+          acc0[h] += d0 * d0;
+          acc1[h] += d1 * d1;
+          acc2[h] += d2 * d2;
+          acc3[h] += d3 * d3;
+        }
+      }
+      double* out = tile + static_cast<std::int64_t>(t - t_first) * H;
+      for (int h = 0; h < H; ++h) {
+        out[h] = kSqrt ? std::sqrt(acc0[h]) : acc0[h];
+        out[H + h] = kSqrt ? std::sqrt(acc1[h]) : acc1[h];
+        out[2 * H + h] = kSqrt ? std::sqrt(acc2[h]) : acc2[h];
+        out[3 * H + h] = kSqrt ? std::sqrt(acc3[h]) : acc3[h];
+      }
+    }
+  }
+  for (; t <= t_last; ++t) {
+    double* out = tile + static_cast<std::int64_t>(t - t_first) * H;
+    const double* col = base - t;
+    if constexpr (kUnivariate) {
+      for (int h = 0; h < H; ++h) {
+        const double diff = strip_rows[h] - col[h];
+        out[h] = kSquare ? diff * diff : std::fabs(diff);
+      }
+    } else {
+      double acc[H] = {};
+      for (int k = 0; k < dims; ++k) {
+        const double* a = strip_rows + k * H;
+        const double* b = col + k * stride;
+        for (int h = 0; h < H; ++h) {
+          const double diff = a[h] - b[h];
+          acc[h] += diff * diff;
+        }
+      }
+      for (int h = 0; h < H; ++h) out[h] = kSqrt ? std::sqrt(acc[h]) : acc[h];
+    }
+  }
+  // Window mask: lane h is inside for t in [lane_lo[h] + h, lane_hi[h] + h]. Only the few
+  // cells at the two ends of each lane are written.
+  constexpr double kInf = INFINITY;
+  for (int h = 0; h < H; ++h) {
+    const int inside_first = lane_lo[h] + h, inside_last = lane_hi[h] + h;
+    for (int t = t_first; t <= std::min(t_last, inside_first - 1); ++t)
+      tile[static_cast<std::int64_t>(t - t_first) * H + h] = kInf;
+    for (int t = std::max(t_first, inside_last + 1); t <= t_last; ++t)
+      tile[static_cast<std::int64_t>(t - t_first) * H + h] = kInf;
+  }
 }
 
 template <bool kUnivariate, bool kSqrt, bool kSquare, bool kTrackLength, bool kStore>
@@ -71,7 +149,7 @@ template <bool kUnivariate, bool kSqrt, bool kSquare, bool kTrackLength, bool kS
 
   // Reversed, padded column sequence: reversed[k * stride + H + (m - 1 - j)] = col(j, k).
   const std::int64_t stride = m + 2 * H;
-  ws.reversed_cols.assign(static_cast<std::size_t>(stride) * d, 0.0);
+  ws.reversed_cols.assign(static_cast<std::size_t>(stride) * d, kInf);
   for (int k = 0; k < d; ++k) {
     const double* src = in.col_data + static_cast<std::int64_t>(k) * m;
     double* dst = ws.reversed_cols.data() + k * stride + H;
@@ -86,6 +164,8 @@ template <bool kUnivariate, bool kSqrt, bool kSquare, bool kTrackLength, bool kS
     top_length = ws.top_length.data() + H;
   }
   ws.strip_rows.assign(static_cast<std::size_t>(d) * H, 0.0);
+  ws.tile.resize(static_cast<std::size_t>(kBlockDiagonals) * H);
+  double* tile = ws.tile.data();
 
   const int num_strips = (n + H - 1) / H;
   if constexpr (kStore) {
@@ -103,30 +183,21 @@ template <bool kUnivariate, bool kSqrt, bool kSquare, bool kTrackLength, bool kS
     stored->window = &window;
   }
 
-  Vec lane_index[kVectors];
-  for (int v = 0; v < kVectors; ++v)
-    for (int l = 0; l < kLanes; ++l) lane_index[v][l] = v * kLanes + l;
-
   KernelOutput out;
+  int lane_lo[H], lane_hi[H];
   for (int s = 0; s < num_strips; ++s) {
     const int r0 = s * H;
     const int valid_rows = std::min(H, n - r0);
     const int last = r0 + valid_rows - 1;
-    // Per-lane window bounds; lanes past the last row get an empty range (always +inf).
-    Vec lo[kVectors], hi[kVectors];
-    for (int v = 0; v < kVectors; ++v)
-      for (int l = 0; l < kLanes; ++l) {
-        const int h = v * kLanes + l;
-        lo[v][l] = h < valid_rows ? window.row_begin[r0 + h] : 1.0;
-        hi[v][l] = h < valid_rows ? window.row_end[r0 + h] : 0.0;
-      }
+    // Lanes past the last row get an empty range (always +inf).
+    for (int h = 0; h < H; ++h) {
+      lane_lo[h] = h < valid_rows ? window.row_begin[r0 + h] : 1;
+      lane_hi[h] = h < valid_rows ? window.row_end[r0 + h] : 0;
+    }
     for (int k = 0; k < d; ++k)
       for (int h = 0; h < H; ++h)
         ws.strip_rows[k * H + h] =
             h < valid_rows ? in.row_data[static_cast<std::int64_t>(k) * n + r0 + h] : 0.0;
-    Vec row_value[kVectors];  // univariate: the strip's row values
-    if constexpr (kUnivariate)
-      for (int v = 0; v < kVectors; ++v) row_value[v] = Load(ws.strip_rows.data() + v * kLanes);
 
     const int t_begin = window.row_begin[r0];
     const int t_end = window.row_end[last] + (last - r0);
@@ -136,68 +207,50 @@ template <bool kUnivariate, bool kSqrt, bool kSquare, bool kTrackLength, bool kS
       len_prev[v] = len_prev2[v] = Broadcast(0.0);
     }
     double* store_ptr = kStore ? stored->values.data() + stored->strip_offset[s] : nullptr;
-    const double* rev = ws.reversed_cols.data() + H + (m - 1);
 
-    for (int t = t_begin; t <= t_end; ++t) {
-      const Vec column = Broadcast(static_cast<double>(t));
-      const double* col_base = rev - t;  // + h: column frame t - h
-      Vec value[kVectors], length[kVectors];
-      for (int v = 0; v < kVectors; ++v) {
-        Vec cost;
-        if constexpr (kUnivariate) {
-          const Vec diff = row_value[v] - Load(col_base + v * kLanes);
-          if constexpr (kSquare) {
-            cost = diff * diff;
+    for (int t_block = t_begin; t_block <= t_end; t_block += kBlockDiagonals) {
+      const int t_block_end = std::min(t_end, t_block + kBlockDiagonals - 1);
+      FillCostTile<kUnivariate, kSqrt, kSquare>(ws.strip_rows.data(), ws.reversed_cols.data(),
+                                                stride, d, m, t_block, t_block_end, lane_lo,
+                                                lane_hi, tile);
+      const double* cost_row = tile;
+      for (int t = t_block; t <= t_block_end; ++t, cost_row += H) {
+        Vec value[kVectors], length[kVectors];
+#pragma GCC unroll 8
+        for (int v = 0; v < kVectors; ++v) {
+          const Vec cost = Load(cost_row + v * kLanes);
+          const Vec left = prev[v];
+          const Vec up = v == 0 ? ShiftInScalar(prev[0], top[t + 1]) : ShiftIn(prev[v], prev[v - 1]);
+          const Vec diag = v == 0 ? ShiftInScalar(prev2[0], top[t]) : ShiftIn(prev2[v], prev2[v - 1]);
+          if constexpr (kTrackLength) {
+            const Vec len_left = len_prev[v];
+            const Vec len_up = v == 0 ? ShiftInScalar(len_prev[0], top_length[t + 1])
+                                      : ShiftIn(len_prev[v], len_prev[v - 1]);
+            const Vec len_diag = v == 0 ? ShiftInScalar(len_prev2[0], top_length[t])
+                                        : ShiftIn(len_prev2[v], len_prev2[v - 1]);
+            // Tie order: diagonal, then up, then left (dtw.h).
+            const Vec best_ul = up <= left ? up : left;
+            const Vec len_ul = up <= left ? len_up : len_left;
+            length[v] = (diag <= best_ul ? len_diag : len_ul) + 1.0;
+            value[v] = cost + (diag <= best_ul ? diag : best_ul);
           } else {
-            const Vec neg = -diff;
-            cost = diff > neg ? diff : neg;
+            value[v] = cost + Min(up, Min(left, diag));
           }
-        } else {
-          Vec sum = Broadcast(0.0);
-          for (int k = 0; k < d; ++k) {
-            const Vec diff = Load(ws.strip_rows.data() + k * H + v * kLanes) -
-                             Load(col_base + k * stride + v * kLanes);
-            sum += diff * diff;
+        }
+        // Lane H-1 is row r0 + H - 1, column t - H + 1: the next strip's top row.
+        top[t - H + 2] = value[kVectors - 1][kLanes - 1];
+        if constexpr (kTrackLength) top_length[t - H + 2] = length[kVectors - 1][kLanes - 1];
+#pragma GCC unroll 8
+        for (int v = 0; v < kVectors; ++v) {
+          prev2[v] = prev[v];
+          prev[v] = value[v];
+          if constexpr (kTrackLength) {
+            len_prev2[v] = len_prev[v];
+            len_prev[v] = length[v];
           }
-          if constexpr (kSqrt) {
-            for (int l = 0; l < kLanes; ++l) sum[l] = std::sqrt(sum[l]);
-          }
-          cost = sum;
+          if constexpr (kStore)
+            Store(store_ptr + static_cast<std::int64_t>(t - t_begin) * H + v * kLanes, value[v]);
         }
-        const Vec left = prev[v];
-        const Vec up = v == 0 ? ShiftInScalar(prev[0], top[t + 1]) : ShiftIn(prev[v], prev[v - 1]);
-        const Vec diag = v == 0 ? ShiftInScalar(prev2[0], top[t]) : ShiftIn(prev2[v], prev2[v - 1]);
-        const Vec j = column - lane_index[v];
-        const auto inside = (j >= lo[v]) & (j <= hi[v]);
-        if constexpr (kTrackLength) {
-          const Vec len_left = len_prev[v];
-          const Vec len_up = v == 0 ? ShiftInScalar(len_prev[0], top_length[t + 1])
-                                    : ShiftIn(len_prev[v], len_prev[v - 1]);
-          const Vec len_diag = v == 0 ? ShiftInScalar(len_prev2[0], top_length[t])
-                                      : ShiftIn(len_prev2[v], len_prev2[v - 1]);
-          // Tie order: diagonal, then up, then left (dtw.h).
-          const auto up_wins = up <= left;
-          const Vec best_ul = up_wins ? up : left;
-          const Vec len_ul = up_wins ? len_up : len_left;
-          const auto diag_wins = diag <= best_ul;
-          const Vec best = diag_wins ? diag : best_ul;
-          length[v] = (diag_wins ? len_diag : len_ul) + 1.0;
-          value[v] = inside ? cost + best : Broadcast(kInf);
-        } else {
-          value[v] = inside ? cost + Min(diag, Min(up, left)) : Broadcast(kInf);
-        }
-      }
-      // Lane H-1 is row r0 + H - 1, column t - H + 1: the next strip's top row.
-      top[t - H + 2] = value[kVectors - 1][kLanes - 1];
-      if constexpr (kTrackLength) top_length[t - H + 2] = length[kVectors - 1][kLanes - 1];
-      for (int v = 0; v < kVectors; ++v) {
-        prev2[v] = prev[v];
-        prev[v] = value[v];
-        if constexpr (kTrackLength) {
-          len_prev2[v] = len_prev[v];
-          len_prev[v] = length[v];
-        }
-        if constexpr (kStore) Store(store_ptr + static_cast<std::int64_t>(t - t_begin) * H + v * kLanes, value[v]);
       }
     }
     if (s + 1 == num_strips) {

@@ -89,6 +89,30 @@ SearchResult TemplateLibrary::SearchBruteForce(const SequenceRef& query,
   return result;
 }
 
+std::shared_ptr<const std::vector<Envelope>> TemplateLibrary::TemplateEnvelopes(
+    int query_length, const DtwOptions& options) const {
+  const EnvelopeKey key{query_length, static_cast<int>(options.window), options.band_radius_frames,
+                        options.band_fraction, options.itakura_max_slope};
+  {
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    auto it = envelope_cache_.find(key);
+    if (it != envelope_cache_.end()) return it->second;
+  }
+  auto envelopes = std::make_shared<std::vector<Envelope>>(templates_.size());
+  for (std::size_t t = 0; t < templates_.size(); ++t) {
+    const WarpingWindow window =
+        ComputeWindow(query_length, static_cast<int>(templates_[t].rows()), options);
+    internal::ComputeEnvelopeUnchecked(templates_[t], window, &(*envelopes)[t].lower,
+                                       &(*envelopes)[t].upper);
+  }
+  // A handful of query lengths is typical (fixed-length windows); bound the memory anyway.
+  constexpr std::size_t kMaxCachedQueryLengths = 16;
+  std::lock_guard<std::mutex> lock(cache_mutex_);
+  if (envelope_cache_.size() >= kMaxCachedQueryLengths) envelope_cache_.clear();
+  envelope_cache_.emplace(key, envelopes);
+  return envelopes;
+}
+
 SearchResult TemplateLibrary::Search(const SequenceRef& query, const SearchOptions& options) const {
   ValidateSearchOptions(options);
   DtwOptions dtw = options.dtw;
@@ -97,20 +121,20 @@ SearchResult TemplateLibrary::Search(const SequenceRef& query, const SearchOptio
   internal::ValidatePair(query, templates_[0], dtw, "query", "template 0");
   const int n = static_cast<int>(query.rows());
   const int count = size();
+  const Eigen::MatrixXd query_copy = query;  // contiguous, reused for every bound
+  const Eigen::VectorXd& weights = dtw.dimension_weights;
 
-  // Stage 1 and 2 bounds for every template; then DTW in increasing bound order, so the
-  // nearest templates come first and the k-th best distance tightens early.
+  // Stage 1 (LB_Kim) and stage 2a (LB_Keogh, query against each template's envelope) for
+  // every template, then DTW in increasing bound order, so the nearest templates come
+  // first and the k-th best distance tightens early.
   std::vector<double> kim(count, 0.0), keogh(count, 0.0);
-  const Eigen::MatrixXd query_copy = query;  // contiguous, reused for every envelope
+  std::shared_ptr<const std::vector<Envelope>> envelopes;
+  if (options.use_lb_keogh) envelopes = TemplateEnvelopes(n, dtw);
   for (int t = 0; t < count; ++t) {
-    if (options.use_lb_kim) kim[t] = LbKim(query_copy, templates_[t], dtw);
-    if (options.use_lb_keogh) {
-      const WarpingWindow window = ComputeWindow(n, static_cast<int>(templates_[t].rows()), dtw);
-      const double forward = LbKeogh(query_copy, ComputeEnvelope(templates_[t], window), dtw);
-      const double backward = LbKeogh(
-          templates_[t], ComputeEnvelope(query_copy, internal::TransposeWindow(window)), dtw);
-      keogh[t] = std::max(forward, backward);
-    }
+    if (options.use_lb_kim) kim[t] = internal::LbKimUnchecked(query_copy, templates_[t], weights, dtw.distance);
+    if (options.use_lb_keogh)
+      keogh[t] = internal::LbKeoghUnchecked(query_copy, (*envelopes)[t].lower, (*envelopes)[t].upper,
+                                            weights, dtw.distance, kInf);
   }
   std::vector<int> order(count);
   std::iota(order.begin(), order.end(), 0);
@@ -118,6 +142,9 @@ SearchResult TemplateLibrary::Search(const SequenceRef& query, const SearchOptio
     return std::max(kim[x], keogh[x]) < std::max(kim[y], keogh[y]);
   });
 
+  // Stage 2b: the reverse LB_Keogh (each template against the query's envelope), computed
+  // only for templates that survive 2a; one query envelope per template length.
+  std::map<int, Envelope> query_envelopes;
   TopK top(options.k);
   SearchResult result;
   result.summary.num_templates = count;
@@ -132,6 +159,23 @@ SearchResult TemplateLibrary::Search(const SequenceRef& query, const SearchOptio
     if (keogh[t] > threshold) {
       ++result.summary.pruned_by_lb_keogh;
       continue;
+    }
+    const int m = static_cast<int>(templates_[t].rows());
+    if (options.use_lb_keogh && threshold < kInf) {
+      auto it = query_envelopes.find(m);
+      if (it == query_envelopes.end()) {
+        const WarpingWindow window = internal::TransposeWindow(ComputeWindow(n, m, dtw));
+        Envelope env;
+        internal::ComputeEnvelopeUnchecked(query_copy, window, &env.lower, &env.upper);
+        it = query_envelopes.emplace(m, std::move(env)).first;
+      }
+      const double reverse = internal::LbKeoghUnchecked(templates_[t], it->second.lower,
+                                                        it->second.upper, weights, dtw.distance,
+                                                        threshold);
+      if (reverse > threshold) {
+        ++result.summary.pruned_by_lb_keogh;
+        continue;
+      }
     }
     DtwOptions run = dtw;
     if (options.use_early_abandoning) run.abandon_above = threshold;

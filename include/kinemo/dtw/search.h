@@ -2,11 +2,16 @@
 // brute-force loop over Dtw() returns), and the all-pairs distance matrix (multi-threaded).
 #pragma once
 
+#include <map>
+#include <memory>
+#include <mutex>
+#include <tuple>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "kinemo/dtw/dtw.h"
+#include "kinemo/dtw/lower_bounds.h"
 
 namespace kinemo::dtw {
 
@@ -48,7 +53,9 @@ struct SearchResult {
   SearchSummary summary;
 };
 
-// An immutable template library; Search() is const and thread-safe.
+// An immutable template library; Search() is const and thread-safe. The templates' LB_Keogh
+// envelopes depend on the query length and the window; they are computed on first use
+// and cached (a few recent query lengths), as in the UCR suite.
 class TemplateLibrary {
  public:
   // Every template must be valid (ValidateSequence) and have the same number of columns.
@@ -67,8 +74,15 @@ class TemplateLibrary {
   SearchResult SearchBruteForce(const SequenceRef& query, const SearchOptions& options = {}) const;
 
  private:
+  // (query length, window kind, band radius, band fraction, Itakura slope).
+  using EnvelopeKey = std::tuple<int, int, int, double, double>;
+  std::shared_ptr<const std::vector<Envelope>> TemplateEnvelopes(int query_length,
+                                                                 const DtwOptions& options) const;
+
   std::vector<Eigen::MatrixXd> templates_;
   int dimensions_ = 0;
+  mutable std::mutex cache_mutex_;
+  mutable std::map<EnvelopeKey, std::shared_ptr<const std::vector<Envelope>>> envelope_cache_;
 };
 
 struct AllPairsOptions {
