@@ -1,4 +1,5 @@
 kinemo_add_module(eval
-  SOURCES features.cc action_spec.cc internal.cc template.cc evaluate.cc
+  SOURCES features.cc action_spec.cc internal.cc template.cc evaluate.cc recognition.cc
+          repetitions.cc report.cc uiprmd_experiment.cc
   DEPS kinemo::core kinemo::io kinemo::signal kinemo::dtw
   PRIVATE_DEPS nlohmann_json::nlohmann_json fmt::fmt)

@@ -81,6 +81,12 @@ bool ActionSpec::IsValid(std::string* error) const {
   if (!(template_build.min_band_deg > 0)) return fail("min_band_deg must be > 0");
   if (classifier.max_features < 1) return fail("classifier max_features must be >= 1");
   if (!(classifier.l2 > 0)) return fail("classifier l2 must be > 0");
+  if (classifier.select_by_inner_cv && (classifier.max_features_grid.empty() || classifier.l2_grid.empty()))
+    return fail("classifier grids must not be empty when select_by_inner_cv");
+  for (int k : classifier.max_features_grid)
+    if (k < 1) return fail("classifier max_features_grid values must be >= 1");
+  for (double l : classifier.l2_grid)
+    if (!(l > 0)) return fail("classifier l2_grid values must be > 0");
   if (!(threshold.correct_sigma >= 0)) return fail("threshold correct_sigma must be >= 0");
   std::string filter_error;
   signal::FilterOptions f = filter;
@@ -173,6 +179,9 @@ ActionSpec ParseActionSpecJson(const std::string& json_text, const std::string& 
       const auto& c = j["classifier"];
       spec.classifier.max_features = Get<int>(c, "max_features", spec.classifier.max_features, source_name);
       spec.classifier.l2 = Get<double>(c, "l2", spec.classifier.l2, source_name);
+      spec.classifier.select_by_inner_cv = Get<bool>(c, "select_by_inner_cv", spec.classifier.select_by_inner_cv, source_name);
+      spec.classifier.max_features_grid = Get<std::vector<int>>(c, "max_features_grid", spec.classifier.max_features_grid, source_name);
+      spec.classifier.l2_grid = Get<std::vector<double>>(c, "l2_grid", spec.classifier.l2_grid, source_name);
     }
   } catch (const ParseError&) {
     throw;
@@ -222,7 +231,11 @@ std::string ActionSpecToJson(const ActionSpec& spec) {
                    {"min_band_deg", spec.template_build.min_band_deg}};
   j["threshold"] = {{"method", std::string(ToString(spec.threshold.method))},
                     {"correct_sigma", spec.threshold.correct_sigma}};
-  j["classifier"] = {{"max_features", spec.classifier.max_features}, {"l2", spec.classifier.l2}};
+  j["classifier"] = {{"max_features", spec.classifier.max_features},
+                     {"l2", spec.classifier.l2},
+                     {"select_by_inner_cv", spec.classifier.select_by_inner_cv},
+                     {"max_features_grid", spec.classifier.max_features_grid},
+                     {"l2_grid", spec.classifier.l2_grid}};
   return j.dump(2);
 }
 

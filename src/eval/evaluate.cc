@@ -12,7 +12,7 @@
 namespace kinemo::eval {
 namespace {
 
-enum Component { kDk = 0, kBand, kOffset, kRom, kPeak, kNumComponents };
+enum Component { kDk = 0, kBand, kOffset, kRom, kPeak, kStart, kAtPeak, kNumComponents };
 
 std::string Pretty(const std::string& angle) {
   std::string s = angle;
@@ -32,7 +32,7 @@ int MainAngle(const MotionTemplate& t) {
 
 }  // namespace
 
-std::vector<std::string> ComponentNames() { return {"dk", "band", "offset", "rom", "peak"}; }
+std::vector<std::string> ComponentNames() { return {"dk", "band", "offset", "rom", "peak", "start", "at_peak"}; }
 
 Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
   if (series.names != t.angles)
@@ -53,6 +53,18 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
   std::map<std::string, double> spec_weight;
   for (const auto& a : t.spec.angles) spec_weight[a.name] = a.weight;
   c.dk_weighted_sum = 0;
+  // The frame where the movement peaks (main angle's extreme farthest from its start).
+  const int main = MainAngle(t);
+  Eigen::Index peak_frame = 0;
+  {
+    const auto col = t.mean_deg.col(main);
+    if (std::abs(col.maxCoeff() - col[0]) >= std::abs(col[0] - col.minCoeff()))
+      col.maxCoeff(&peak_frame);
+    else
+      col.minCoeff(&peak_frame);
+  }
+  constexpr int kStartFrames = 3;  // 0.1 s at 30 Hz: the starting pose
+  const int start_frames = std::min({kStartFrames, m, series.num_frames()});
   for (int a = 0; a < num_angles; ++a) {
     const double dk = groups.groups[a].normalized_distance;
     const double typical_band = t.band_deg.col(a).mean();
@@ -62,6 +74,9 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
     c.components(a, kOffset) = z.mean();
     c.components(a, kRom) = (t.rom_mean_deg[a] - rom[a]) / t.rom_std_deg[a];
     c.components(a, kPeak) = z.abs().maxCoeff();
+    c.components(a, kStart) = (series.degrees.col(a).head(start_frames).mean() - t.mean_deg.col(a).head(start_frames).mean()) /
+                              t.band_deg(0, a);
+    c.components(a, kAtPeak) = z[peak_frame];
     auto w = spec_weight.find(t.angles[a]);
     c.dk_weighted_sum += (w == spec_weight.end() ? 1.0 : w->second) * dk;
   }

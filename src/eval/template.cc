@@ -196,6 +196,9 @@ std::vector<std::string> CandidateFeatures(const MotionTemplate& t) {
   return names;
 }
 
+// Minimum subjects for subject-level cross-fitting and personal-model simulation.
+constexpr int kMinSubjectsForCrossFit = 3;
+
 struct Sample {
   Eigen::VectorXd features;  // CandidateFeatures order
   bool incorrect = false;
@@ -212,46 +215,56 @@ Eigen::VectorXd AllFeatures(const MotionTemplate& t, const PreparedSeries& s) {
   return f;
 }
 
-// Learns W (and omega) of eq. 13 from samples: keep the max_features candidates that
-// separate best on the training samples (AUC), logistic regression on them.
-ScoreModel TrainSeparation(const std::vector<Sample>& samples, const std::vector<std::string>& names,
-                           const ClassifierOptions& options, const std::string& how) {
-  const int n = static_cast<int>(samples.size()), p = static_cast<int>(names.size());
-  Eigen::MatrixXd x(n, p);
-  std::vector<bool> pos(n);
-  for (int i = 0; i < n; ++i) {
-    x.row(i) = samples[i].features.transpose();
-    pos[i] = samples[i].incorrect;
-  }
-  Eigen::VectorXd mean = x.colwise().mean().transpose();
-  Eigen::VectorXd scale = ((x.rowwise() - mean.transpose()).array().square().colwise().sum() / std::max(1, n - 1))
-                              .sqrt()
-                              .transpose();
+// Feature ranking by separation on the given samples: |AUC - 0.5| per candidate.
+std::vector<int> RankBySeparation(const Eigen::MatrixXd& x, const std::vector<bool>& pos) {
   std::vector<std::pair<double, int>> ranked;
-  for (int k = 0; k < p; ++k) {
-    if (!(scale[k] > 1e-12)) continue;
-    std::vector<double> col(x.col(k).data(), x.col(k).data() + n);
+  for (int k = 0; k < x.cols(); ++k) {
+    std::vector<double> col(x.col(k).data(), x.col(k).data() + x.rows());
+    const double mean = x.col(k).mean();
+    if (!((x.col(k).array() - mean).abs().maxCoeff() > 1e-12)) continue;  // constant
     ranked.push_back({std::abs(internal::Auc(col, pos) - 0.5), k});
   }
-  std::sort(ranked.rbegin(), ranked.rend());
-  const int keep = std::min<int>(options.max_features, static_cast<int>(ranked.size()));
+  std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<int> order;
+  for (const auto& r : ranked) order.push_back(r.second);
+  return order;
+}
+
+// Fits the eq. 13 weights on samples `rows` with the top `keep` features by separation.
+ScoreModel FitModel(const Eigen::MatrixXd& x_all, const std::vector<bool>& pos_all, const std::vector<int>& rows,
+                    const std::vector<std::string>& names, int keep, double l2) {
+  const int n = static_cast<int>(rows.size());
+  Eigen::MatrixXd x(n, x_all.cols());
+  std::vector<bool> pos(n);
+  for (int i = 0; i < n; ++i) {
+    x.row(i) = x_all.row(rows[i]);
+    pos[i] = pos_all[rows[i]];
+  }
+  const std::vector<int> ranked = RankBySeparation(x, pos);
+  keep = std::min<int>(keep, static_cast<int>(ranked.size()));
   ScoreModel model;
   Eigen::MatrixXd z(n, keep);
   model.feature_mean.resize(keep);
   model.feature_scale.resize(keep);
   for (int k = 0; k < keep; ++k) {
-    const int col = ranked[k].second;
+    const int col = ranked[k];
+    const double mean = x.col(col).mean();
+    const double sd = std::sqrt((x.col(col).array() - mean).square().sum() / std::max(1, n - 1));
     model.feature_names.push_back(names[col]);
-    model.feature_mean[k] = mean[col];
-    model.feature_scale[k] = scale[col];
-    z.col(k) = (x.col(col).array() - mean[col]) / scale[col];
+    model.feature_mean[k] = mean;
+    model.feature_scale[k] = sd;
+    z.col(k) = (x.col(col).array() - mean) / sd;
   }
   double bias = 0;
-  model.weights = internal::FitLogistic(z, pos, options.l2, &bias);
+  model.weights = internal::FitLogistic(z, pos, l2, &bias);
   model.omega = -bias;
+  return model;
+}
+
+double BalancedAccuracy(const std::vector<double>& score, const std::vector<double>& omega, const std::vector<bool>& pos) {
   int tp = 0, tn = 0, np = 0, nn = 0;
-  for (int i = 0; i < n; ++i) {
-    const bool says_incorrect = z.row(i).dot(model.weights) > model.omega;
+  for (size_t i = 0; i < score.size(); ++i) {
+    const bool says_incorrect = score[i] > omega[i];
     if (pos[i]) {
       ++np;
       tp += says_incorrect;
@@ -260,13 +273,78 @@ ScoreModel TrainSeparation(const std::vector<Sample>& samples, const std::vector
       tn += !says_incorrect;
     }
   }
-  model.training_correct = nn;
-  model.training_incorrect = np;
-  model.training_balanced_accuracy = 0.5 * (np ? double(tp) / np : 1.0) + 0.5 * (nn ? double(tn) / nn : 1.0);
+  return 0.5 * (np ? double(tp) / np : 1.0) + 0.5 * (nn ? double(tn) / nn : 1.0);
+}
+
+// Learns W (and omega) of eq. 13 from samples: keep the max_features candidates that
+// separate best on the training samples (AUC), logistic regression on them. With
+// select_by_inner_cv, (max_features, l2) come from an inner leave-one-subject-out over
+// the training subjects.
+ScoreModel TrainSeparation(const std::vector<Sample>& samples, const std::vector<std::string>& names,
+                           const ClassifierOptions& options, const std::string& how) {
+  const int n = static_cast<int>(samples.size()), p = static_cast<int>(names.size());
+  Eigen::MatrixXd x(n, p);
+  std::vector<bool> pos(n);
+  std::set<std::string> subjects;
+  for (int i = 0; i < n; ++i) {
+    x.row(i) = samples[i].features.transpose();
+    pos[i] = samples[i].incorrect;
+    subjects.insert(samples[i].subject);
+  }
+  std::vector<int> all(n);
+  std::iota(all.begin(), all.end(), 0);
+  int keep = options.max_features;
+  double l2 = options.l2;
+  std::string selection = fmt::format("max_features {} and l2 {} fixed", keep, l2);
+  if (options.select_by_inner_cv && static_cast<int>(subjects.size()) >= kMinSubjectsForCrossFit) {
+    double best = -1;
+    for (int k : options.max_features_grid)
+      for (double l : options.l2_grid) {
+        std::vector<double> score, omega;
+        std::vector<bool> truth;
+        for (const auto& s : subjects) {
+          std::vector<int> train, test;
+          for (int i = 0; i < n; ++i) (samples[i].subject == s ? test : train).push_back(i);
+          bool both = false;
+          for (int i : train) both = both || pos[i] != pos[train.front()];
+          if (!both || test.empty()) continue;
+          const ScoreModel m = FitModel(x, pos, train, names, k, l);
+          for (int i : test) {
+            Eigen::VectorXd f(m.feature_names.size());
+            for (size_t q = 0; q < m.feature_names.size(); ++q)
+              f[q] = x(i, std::find(names.begin(), names.end(), m.feature_names[q]) - names.begin());
+            score.push_back(((f - m.feature_mean).array() / m.feature_scale.array()).matrix().dot(m.weights));
+            omega.push_back(m.omega);
+            truth.push_back(pos[i]);
+          }
+        }
+        const double ba = BalancedAccuracy(score, omega, truth);
+        // Ties go to the simpler model (fewer features, stronger penalty come first in
+        // the grids' natural order only if listed so; compare strictly).
+        if (ba > best + 1e-9) {
+          best = ba;
+          keep = k;
+          l2 = l;
+        }
+      }
+    selection = fmt::format("max_features {} and l2 {} chosen by inner leave-one-subject-out (balanced accuracy {:.3f})",
+                            keep, l2, best);
+  }
+  ScoreModel model = FitModel(x, pos, all, names, keep, l2);
+  std::vector<double> score, omega(n, model.omega);
+  for (int i = 0; i < n; ++i) {
+    Eigen::VectorXd f(model.feature_names.size());
+    for (size_t q = 0; q < model.feature_names.size(); ++q)
+      f[q] = x(i, std::find(names.begin(), names.end(), model.feature_names[q]) - names.begin());
+    score.push_back(((f - model.feature_mean).array() / model.feature_scale.array()).matrix().dot(model.weights));
+  }
+  model.training_correct = static_cast<int>(std::count(pos.begin(), pos.end(), false));
+  model.training_incorrect = static_cast<int>(std::count(pos.begin(), pos.end(), true));
+  model.training_balanced_accuracy = BalancedAccuracy(score, omega, pos);
   model.calibration = fmt::format(
-      "separation: {} of {} candidate components kept by training AUC; W by L2 ({}) logistic "
-      "regression with balanced classes; omega at the class boundary; {} correct + {} incorrect {}",
-      keep, p, options.l2, nn, np, how);
+      "separation: {} of {} candidate components kept by training AUC ({}); W by L2 logistic regression with "
+      "balanced classes; omega at the class boundary; {} correct + {} incorrect training recordings {}",
+      model.feature_names.size(), p, selection, model.training_correct, model.training_incorrect, how);
   return model;
 }
 
@@ -331,8 +409,6 @@ void SplitPersonal(const std::vector<const TrainingRecording*>& subject_recordin
   for (size_t k = 0; k < correct.size(); ++k) (k < half ? reference : rest)->push_back(correct[k]);
 }
 
-// Minimum subjects for subject-level cross-fitting and personal-model simulation.
-constexpr int kMinSubjectsForCrossFit = 3;
 // Minimum correct recordings of a subject to simulate a personal reference (half of them).
 constexpr int kMinCorrectForPersonal = 4;
 

@@ -93,6 +93,12 @@ struct ClassifierOptions {
   int max_features = 16;
   // L2 penalty of the logistic regression on standardised features.
   double l2 = 1.0;
+  // Choose max_features and l2 by an inner leave-one-subject-out over the training
+  // subjects (from the grids below) instead of using the fixed values above. Needs >= 3
+  // training subjects; uses only training data.
+  bool select_by_inner_cv = false;
+  std::vector<int> max_features_grid = {4, 8, 16, 32};
+  std::vector<double> l2_grid = {0.1, 1.0, 10.0};
 };
 
 struct ActionSpec {

@@ -22,6 +22,8 @@ namespace kinemo::eval {
 //   rom      (template range of motion - execution range of motion) / rom spread
 //            (+ = moves LESS than correct executions; BASELINES.md)
 //   peak     largest |deviation| / band along the path
+//   start    starting pose minus the template's, / band (static posture errors)
+//   at_peak  signed deviation / band where the main angle peaks (the top of the movement)
 std::vector<std::string> ComponentNames();
 
 struct Comparison {

@@ -1,0 +1,75 @@
+// kinemo eval FILE --template T.json [--report out.html] [--json] [--enforce]
+// Verdict, score, threshold, per-angle contributions and feedback (paper eq. 13).
+#include <fstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "kinemo/core/error.h"
+#include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/report.h"
+
+namespace kinemo::cli {
+namespace {
+
+struct EvalArgs {
+  std::string file, template_file, report;
+  bool json = false;
+  bool enforce = false;
+  InputOptions input;
+};
+
+int RunEval(const EvalArgs& args) {
+  const eval::MotionTemplate t = eval::LoadTemplate(args.template_file);
+  const Motion motion = io::ReadMotion(args.file, ToReadOptions(args.input));
+  const eval::Evaluation e = eval::Evaluate(t, motion);
+  if (!args.report.empty()) {
+    std::ofstream out(args.report);
+    if (!out) throw IoError(fmt::format("cannot write report '{}'", args.report));
+    eval::ReportOptions ro;
+    ro.source = args.file;
+    out << eval::RenderEvaluationHtml(t, e, ro);
+  }
+  if (args.json) {
+    nlohmann::json angles = nlohmann::json::array();
+    for (const auto& a : e.angles)
+      angles.push_back({{"angle", a.angle}, {"contribution", a.contribution}, {"dk_deg", a.dk_deg},
+                        {"rom_deg", a.rom_deg}, {"template_rom_deg", a.template_rom_deg},
+                        {"worst_deviation_deg", a.worst_deviation_deg}, {"worst_phase", a.worst_phase},
+                        {"where", eval::PhaseDescription(t, a.worst_template_frame)},
+                        {"missing_fraction", a.missing_fraction}, {"low_confidence", a.low_confidence}});
+    nlohmann::json j = {{"file", args.file}, {"action", t.spec.id}, {"personal", t.personal},
+                        {"verdict", e.standard ? "standard" : "not standard"}, {"standard", e.standard},
+                        {"score", e.score}, {"threshold", e.threshold}, {"dtw_value_deg", e.dk_weighted_sum},
+                        {"angles", angles}, {"feedback", e.feedback}, {"warnings", e.warnings}};
+    if (!args.report.empty()) j["report"] = args.report;
+    fmt::print("{}\n", j.dump(2));
+  } else {
+    fmt::print("{}: {} ({})\n", args.file, e.standard ? "STANDARD" : "NOT STANDARD", t.spec.name);
+    fmt::print("  score {:.3f} vs threshold {:.3f}; eq. 13 DTW value {:.2f} deg\n", e.score, e.threshold, e.dk_weighted_sum);
+    for (const auto& f : e.feedback) fmt::print("  - {}\n", f);
+    for (const auto& w : e.warnings) fmt::print("  ! {}\n", w);
+    fmt::print("  largest contributions:");
+    for (size_t k = 0; k < std::min<size_t>(3, e.angles.size()); ++k)
+      fmt::print(" {} {:+.2f}{}", e.angles[k].angle, e.angles[k].contribution, k + 1 < std::min<size_t>(3, e.angles.size()) ? "," : "");
+    fmt::print("\n");
+    if (!args.report.empty()) fmt::print("  report: {}\n", args.report);
+  }
+  return args.enforce && !e.standard ? 1 : kExitOk;
+}
+
+const CommandRegistration kRegistration(40, [](CLI::App& app) -> CommandRunner {
+  auto args = std::make_shared<EvalArgs>();
+  auto* cmd = app.add_subcommand("eval", "judge one execution against a template: verdict, score, feedback");
+  cmd->add_option("FILE", args->file, "motion file")->required();
+  cmd->add_option("--template", args->template_file, "template JSON (kinemo template build)")->required();
+  cmd->add_option("--report", args->report, "write a self-contained HTML report with plots");
+  cmd->add_flag("--json", args->json, "machine-readable output");
+  cmd->add_flag("--enforce", args->enforce, "exit with code 1 when the verdict is 'not standard'");
+  AddInputOptions(cmd, &args->input);
+  return [args] { return RunEval(*args); };
+});
+
+}  // namespace
+}  // namespace kinemo::cli

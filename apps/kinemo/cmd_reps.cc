@@ -1,0 +1,52 @@
+// kinemo reps FILE --template T.json [--json]: count repetitions and score each.
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "kinemo/eval/repetitions.h"
+
+namespace kinemo::cli {
+namespace {
+
+struct RepsArgs {
+  std::string file, template_file;
+  bool json = false;
+  InputOptions input;
+};
+
+int RunReps(const RepsArgs& args) {
+  const eval::MotionTemplate t = eval::LoadTemplate(args.template_file);
+  const Motion motion = io::ReadMotion(args.file, ToReadOptions(args.input));
+  const eval::RepetitionResult r = eval::SegmentRepetitions(t, motion);
+  if (args.json) {
+    nlohmann::json reps = nlohmann::json::array();
+    for (const auto& p : r.repetitions)
+      reps.push_back({{"start_frame", p.begin_frame}, {"end_frame", p.end_frame}, {"start_s", p.begin_s},
+                      {"end_s", p.end_s}, {"score", p.score}, {"threshold", p.threshold},
+                      {"verdict", p.standard ? "standard" : "not standard"}, {"feedback", p.feedback}});
+    fmt::print("{}\n", nlohmann::json{{"file", args.file}, {"action", t.spec.id}, {"main_angle", r.main_angle},
+                                      {"count", r.count()}, {"repetitions", reps}}
+                           .dump(2));
+  } else {
+    fmt::print("{}: {} repetitions of {} (segmented on {})\n", args.file, r.count(), t.spec.name, r.main_angle);
+    int k = 1;
+    for (const auto& p : r.repetitions)
+      fmt::print("  #{:<2} {:6.2f}-{:6.2f} s  score {:+.3f} / {:+.3f}  {}{}\n", k++, p.begin_s, p.end_s, p.score,
+                 p.threshold, p.standard ? "standard" : "NOT standard",
+                 p.standard || p.feedback.empty() ? "" : ": " + p.feedback.front());
+  }
+  return kExitOk;
+}
+
+const CommandRegistration kRegistration(42, [](CLI::App& app) -> CommandRunner {
+  auto args = std::make_shared<RepsArgs>();
+  auto* cmd = app.add_subcommand("reps", "segment a continuous recording into repetitions, count and score each");
+  cmd->add_option("FILE", args->file, "motion file")->required();
+  cmd->add_option("--template", args->template_file, "template JSON")->required();
+  cmd->add_flag("--json", args->json, "machine-readable output");
+  AddInputOptions(cmd, &args->input);
+  return [args] { return RunReps(*args); };
+});
+
+}  // namespace
+}  // namespace kinemo::cli

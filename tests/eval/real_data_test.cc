@@ -1,0 +1,131 @@
+// Templates, verdicts, recognition and repetition counting on the bundled real UI-PRMD
+// recordings (data/ui-prmd: m01 deep squat and m07 shoulder abduction, s01-s10, e01-e02).
+// Templates come from subjects s01-s07; s08-s10 are held out.
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/recognition.h"
+#include "kinemo/eval/repetitions.h"
+#include "kinemo/eval/report.h"
+#include "kinemo/eval/template.h"
+#include "kinemo/io/motion_io.h"
+
+namespace kinemo::eval {
+namespace {
+
+namespace fs = std::filesystem;
+const fs::path kData = fs::path(KINEMO_TEST_DATA_DIR) / "ui-prmd";
+const fs::path kActions = fs::path(KINEMO_TEST_DATA_DIR) / ".." / "actions";
+
+Motion Read(const std::string& movement, int subject, int rep, bool correct) {
+  const std::string name = fmt::format("{}_s{:02d}_e{:02d}_positions{}.txt.gz", movement, subject, rep, correct ? "" : "_inc");
+  return io::ReadMotion(kData / (correct ? "Segmented_Movements" : "Incorrect_Segmented_Movements") / "Kinect" / "Positions" / name);
+}
+
+const ActionSpec& SpecFor(const std::string& movement) {
+  static const ActionSpec m01 = LoadActionSpec(kActions / "uiprmd_m01_deep_squat.json");
+  static const ActionSpec m07 = LoadActionSpec(kActions / "uiprmd_m07_shoulder_abduction.json");
+  return movement == "m01" ? m01 : m07;
+}
+
+const MotionTemplate& TemplateFor(const std::string& movement) {
+  static std::map<std::string, MotionTemplate> cache;
+  auto it = cache.find(movement);
+  if (it != cache.end()) return it->second;
+  const ActionSpec& spec = SpecFor(movement);
+  std::vector<std::string> angles;
+  for (const auto& a : spec.angles) angles.push_back(a.name);
+  std::vector<TrainingRecording> recs;
+  for (int s = 1; s <= 7; ++s)
+    for (int e = 1; e <= 2; ++e)
+      for (bool correct : {true, false})
+        recs.push_back({PrepareSeries(Read(movement, s, e, correct), spec, angles), correct, fmt::format("s{:02d}", s),
+                        fmt::format("e{:02d}", e), ""});
+  return cache.emplace(movement, BuildTemplate(recs, spec)).first->second;
+}
+
+TEST(RealData, HeldOutVerdictsBeatChance) {
+  for (const char* movement : {"m01", "m07"}) {
+    const MotionTemplate& t = TemplateFor(movement);
+    int right = 0, total = 0;
+    for (int s = 8; s <= 10; ++s)
+      for (int e = 1; e <= 2; ++e)
+        for (bool correct : {true, false}) {
+          right += Evaluate(t, Read(movement, s, e, correct)).standard == correct;
+          ++total;
+        }
+    // 12 held-out decisions; chance is 6. (The full LOSO experiment is `kinemo experiment uiprmd`.)
+    EXPECT_GE(right, 8) << movement;
+  }
+}
+
+TEST(RealData, RecognizesHeldOutRecordings) {
+  const std::vector<MotionTemplate> library = {TemplateFor("m01"), TemplateFor("m07")};
+  int right = 0, total = 0;
+  for (const char* movement : {"m01", "m07"})
+    for (int s = 8; s <= 10; ++s)
+      for (int e = 1; e <= 2; ++e)
+        for (bool correct : {true, false}) {
+          RecognitionOptions o;
+          o.rejection_factor = 0;
+          const RecognitionResult r = Recognize(library, Read(movement, s, e, correct), o);
+          right += r.action == SpecFor(movement).id;
+          ++total;
+        }
+  EXPECT_EQ(right, total);
+}
+
+TEST(RealData, RejectsAMovementOutsideTheLibrary) {
+  const std::vector<MotionTemplate> library = {TemplateFor("m07")};
+  const RecognitionResult r = Recognize(library, Read("m01", 9, 1, true));
+  EXPECT_EQ(r.best, -1);
+  EXPECT_EQ(r.action, "");
+  const RecognitionResult same = Recognize(library, Read("m07", 9, 1, true));
+  EXPECT_EQ(same.best, 0);
+}
+
+Motion Concatenate(const std::vector<Motion>& parts) {
+  Motion out(parts.front().layout_ptr(), parts.front().rate_hz());
+  for (const auto& p : parts)
+    for (int f = 0; f < p.num_frames(); ++f)
+      out.AppendFrame(p.frame(f), p.frame_confidences(f));
+  return out;
+}
+
+TEST(RealData, CountsConcatenatedRepetitions) {
+  for (const char* movement : {"m01", "m07"}) {
+    std::vector<Motion> parts;
+    for (int s = 8; s <= 10; ++s)
+      for (int e = 1; e <= 2; ++e) parts.push_back(Read(movement, s, e, true));
+    const Motion all = Concatenate(parts);
+    const RepetitionResult r = SegmentRepetitions(TemplateFor(movement), all);
+    EXPECT_EQ(r.count(), 6) << movement << " segmented on " << r.main_angle;
+    // Each segment lies around one recording: its midpoint falls inside the k-th part.
+    int offset = 0;
+    for (int k = 0; k < std::min(r.count(), 6); ++k) {
+      const int mid = (r.repetitions[k].begin_frame + r.repetitions[k].end_frame) / 2;
+      EXPECT_GE(mid, offset) << movement << " #" << k;
+      EXPECT_LT(mid, offset + parts[k].num_frames()) << movement << " #" << k;
+      offset += parts[k].num_frames();
+    }
+  }
+}
+
+TEST(RealData, ReportIsSelfContainedHtmlWithPlots) {
+  const MotionTemplate& t = TemplateFor("m07");
+  const Evaluation e = Evaluate(t, Read("m07", 10, 1, false));
+  const std::string html = RenderEvaluationHtml(t, e);
+  EXPECT_THAT(html, testing::StartsWith("<!DOCTYPE html>"));
+  EXPECT_THAT(html, testing::HasSubstr("<svg"));
+  EXPECT_THAT(html, testing::HasSubstr("warping path"));
+  EXPECT_THAT(html, testing::Not(testing::HasSubstr("<script")));
+  EXPECT_THAT(html, testing::Not(testing::HasSubstr("<link")));
+  EXPECT_THAT(html, testing::Not(testing::HasSubstr("src=")));
+}
+
+}  // namespace
+}  // namespace kinemo::eval
