@@ -47,18 +47,17 @@ set(depth_sources
   depth_observation.cc
   body_model.cc
   simulator.cc
-  capture.cc)
+  capture.cc
+  experiment.cc
+  recording_fit.cc)
 if(kinemo_openni2_found)
   list(APPEND depth_sources openni2_source.cc)
 endif()
 
 kinemo_add_module(depth
   SOURCES ${depth_sources}
-  DEPS kinemo::core kinemo::io
+  DEPS kinemo::core kinemo::io kinemo::fit
   PRIVATE_DEPS ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt)
-if(TARGET kinemo_fit)
-  target_link_libraries(kinemo_depth PUBLIC kinemo::fit)
-endif()
 target_include_directories(kinemo_depth SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 if(kinemo_openni2_found)
   target_link_libraries(kinemo_depth PRIVATE ${kinemo_openni2_target})

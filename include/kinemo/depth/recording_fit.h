@@ -1,0 +1,47 @@
+// Fitting a recording folder: lift its keypoints (lifting.h), then fit the skeleton with
+// the depth term E_d on the recording's depth images (paper eq. 4; METHOD.md steps 2-3).
+// The result is in the recording's world frame. Used by `kinemo fit RECORDING_DIR OUT`.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "kinemo/depth/depth_observation.h"
+#include "kinemo/depth/lifting.h"
+#include "kinemo/depth/recording.h"
+#include "kinemo/fit/fitter.h"
+
+namespace kinemo::depth {
+
+struct RecordingFitOptions {
+  RecordingLiftOptions lift;
+  // E_d on the depth images (the paper's depth term); off = fit the lifted joints only.
+  bool use_depth_term = true;
+  // Skin-to-joint-centre depth the fit expects when FitOptions::depth_surface_offset_m is
+  // 0: 5 cm, the mean of the core joints' radii (SurfaceToCentreOffsets, lifting.h).
+  double depth_surface_offset_m = 0.05;
+  DepthObservationOptions observation;
+};
+
+// The depth images of a recording as fit::DepthObservation objects, one per frame, in the
+// depth camera's geometry with the calibration's camera_to_world.
+struct RecordingDepthObservations {
+  std::vector<std::unique_ptr<DepthImageObservation>> owned;
+  std::vector<const fit::DepthObservation*> pointers;
+};
+RecordingDepthObservations LoadDepthObservations(const Recording& recording,
+                                                 const DepthObservationOptions& options = {});
+
+struct RecordingFitResult {
+  Motion lifted;
+  RecordingLiftSummary lift_summary;
+  fit::FitResult fit;
+};
+
+// Lifts and fits. `fit_options` as for fit::FitMotion; its depth_surface_offset_m is
+// replaced by options.depth_surface_offset_m when it is 0. Throws what Recording,
+// LiftRecording and FitMotion throw.
+RecordingFitResult FitRecording(const Recording& recording, fit::FitOptions fit_options,
+                                const RecordingFitOptions& options = {});
+
+}  // namespace kinemo::depth

@@ -1,0 +1,398 @@
+// `kinemo experiment depth`: lifting and fitting accuracy on simulated recordings of real
+// motion (protocol in the report this writes, docs/results/depth.md).
+#include "kinemo/depth/experiment.h"
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <memory>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "kinemo/core/error.h"
+#include "kinemo/depth/depth_observation.h"
+#include "kinemo/depth/lifting.h"
+#include "kinemo/depth/recording_fit.h"
+#include "kinemo/depth/simulator.h"
+#include "kinemo/fit/fitter.h"
+#include "kinemo/io/motion_io.h"
+
+namespace kinemo::depth {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Mean of the core joints' surface-to-centre radii (lifting.cc table): what the fit's E_d
+// expects between the measured surface and a joint centre.
+constexpr double kDepthSurfaceOffsetM = 0.05;
+
+struct Accumulator {
+  std::vector<double> sum = std::vector<double>(kNumCoreJoints, 0.0);
+  std::vector<long> count = std::vector<long>(kNumCoreJoints, 0);
+  long truth = 0;
+
+  void Add(const Motion& truth_motion, const Motion* estimate) {
+    for (int f = 0; f < truth_motion.num_frames(); ++f)
+      for (int c = 0; c < kNumCoreJoints; ++c) {
+        const auto t = truth_motion.CorePosition(f, static_cast<CoreJoint>(c));
+        if (!t) continue;
+        ++truth;
+        if (!estimate || f >= estimate->num_frames()) continue;
+        const auto e = estimate->CorePosition(f, static_cast<CoreJoint>(c));
+        if (!e) continue;
+        sum[c] += (*t - *e).norm();
+        ++count[c];
+      }
+  }
+  void Add(const Accumulator& o) {
+    for (int c = 0; c < kNumCoreJoints; ++c) sum[c] += o.sum[c], count[c] += o.count[c];
+    truth += o.truth;
+  }
+  MethodError Result() const {
+    MethodError r;
+    double total = 0.0;
+    long n = 0;
+    r.per_joint_m.assign(kNumCoreJoints, kNaN);
+    for (int c = 0; c < kNumCoreJoints; ++c) {
+      total += sum[c];
+      n += count[c];
+      if (count[c] > 0) r.per_joint_m[c] = sum[c] / count[c];
+    }
+    r.samples = n;
+    r.mpjpe_m = n > 0 ? total / n : kNaN;
+    r.coverage = truth > 0 ? static_cast<double>(n) / truth : 0.0;
+    return r;
+  }
+};
+
+struct SetupAccumulators {
+  Accumulator naive, lifted, fitted, fitted_depth;
+  int recordings = 0, frames = 0;
+  double lift_s = 0.0, fit_s = 0.0, fit_depth_s = 0.0;
+  void Add(const SetupAccumulators& o) {
+    naive.Add(o.naive), lifted.Add(o.lifted), fitted.Add(o.fitted), fitted_depth.Add(o.fitted_depth);
+    recordings += o.recordings, frames += o.frames;
+    lift_s += o.lift_s, fit_s += o.fit_s, fit_depth_s += o.fit_depth_s;
+  }
+  SetupResult Result(double distance, double angle) const {
+    SetupResult r;
+    r.distance_m = distance;
+    r.angle_deg = angle;
+    r.recordings = recordings;
+    r.frames = frames;
+    r.naive = naive.Result();
+    r.lifted = lifted.Result();
+    r.fitted = fitted.Result();
+    r.fitted_depth = fitted_depth.Result();
+    if (frames > 0) {
+      r.lift_us_per_frame = 1e6 * lift_s / frames;
+      r.fit_ms_per_frame = 1e3 * fit_s / frames;
+      r.fit_depth_ms_per_frame = 1e3 * fit_depth_s / frames;
+    }
+    return r;
+  }
+};
+
+// The simplest lifter, as the issue measured it: the median depth at the keypoint pixel
+// (a 1 px disc: 5 samples), back-projected; no clustering, no range test, no hole filling,
+// no surface offset.
+LiftOptions NaiveLiftOptions() {
+  LiftOptions o;
+  o.min_sample_radius_px = 1.0;
+  o.max_sample_radius_px = 1.0;
+  o.grid_samples_per_axis = 3;
+  o.cluster_gap_base_m = 1e3;
+  o.max_in_front_of_body_m = 1e3;
+  o.max_behind_body_m = 1e3;
+  o.min_cluster_fraction = 1e-6;
+  o.min_cluster_samples = 1;
+  o.min_valid_samples = 1;
+  o.max_fill_radius_scale = 1.0;
+  o.compensate_surface_offset = false;
+  return o;
+}
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
+                                         const std::function<void(const std::string&)>& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  const fs::path positions = options.data_dir / "ui-prmd" / "Segmented_Movements" / "Kinect" / "Positions";
+  if (!fs::is_directory(positions))
+    throw IoError(fmt::format("{}: no UI-PRMD Kinect positions (expected --data to hold ui-prmd/, see "
+                              "../shared/data/README.md)", positions.string()));
+  DepthExperimentResult result;
+  std::vector<Motion> motions;
+  for (const auto& movement : options.movements)
+    for (int s = 1; s <= options.subjects; ++s) {
+      const fs::path file = positions / fmt::format("{}_s{:02d}_e01_positions.txt.gz", movement, s);
+      if (!fs::exists(file)) throw IoError(fmt::format("{}: missing UI-PRMD recording", file.string()));
+      Motion m = io::ReadMotion(file);
+      if (options.max_frames > 0 && m.num_frames() > options.max_frames) m = m.Slice(0, options.max_frames);
+      motions.push_back(std::move(m));
+      result.recordings.push_back(file.filename().string());
+    }
+
+  // Set-ups: the two sweeps and the band, without duplicates.
+  std::vector<std::pair<double, double>> setups;
+  auto add_setup = [&](double d, double a) {
+    for (const auto& s : setups)
+      if (s.first == d && s.second == a) return;
+    setups.emplace_back(d, a);
+  };
+  for (double d : options.sweep_distances_m) add_setup(d, 0.0);
+  for (double a : options.sweep_angles_deg) add_setup(options.sweep_angle_distance_m, a);
+  for (double d : options.band_distances_m)
+    for (double a : options.band_angles_deg) add_setup(d, a);
+
+  const fs::path work = options.work_dir.empty() ? fs::temp_directory_path() / "kinemo_depth_experiment"
+                                                 : options.work_dir;
+  fs::create_directories(work);
+  const LiftOptions naive_options = NaiveLiftOptions();
+  SetupAccumulators band;
+  for (std::size_t si = 0; si < setups.size(); ++si) {
+    const auto [distance, angle] = setups[si];
+    SetupAccumulators acc;
+    for (std::size_t ri = 0; ri < motions.size(); ++ri) {
+      const Motion& truth = motions[ri];
+      SimulatorOptions sim;
+      sim.distance_m = distance;
+      sim.angle_deg = angle;
+      // One body build per recording (the same person at every set-up), noise per set-up.
+      sim.build_scale = 0.85 + 0.35 * static_cast<double>((ri * 7919 + options.seed * 104729) % 1000) / 999.0;
+      sim.seed = options.seed * 1000003ULL + ri * 1009ULL + si * 17ULL;
+      const fs::path dir = work / fmt::format("rec_{}_{}", si, ri);
+      RecordingWriterOptions writer;
+      writer.overwrite = true;
+      SimulateRecording(truth, sim, dir, writer);
+      const Recording recording = Recording::Open(dir);
+
+      auto t0 = std::chrono::steady_clock::now();
+      const Motion lifted = LiftRecording(recording);
+      acc.lift_s += Seconds(t0);
+      RecordingLiftOptions naive;
+      naive.lift = naive_options;
+      const Motion naive_motion = LiftRecording(recording, naive);
+      acc.naive.Add(truth, &naive_motion);
+      acc.lifted.Add(truth, &lifted);
+      if (options.fit) {
+        t0 = std::chrono::steady_clock::now();
+        try {
+          const fit::FitResult fitted = fit::FitMotion(lifted, fit::FitOptions{});
+          acc.fitted.Add(truth, &fitted.fitted);
+        } catch (const Error& e) {
+          acc.fitted.Add(truth, nullptr);
+          if (progress) progress(fmt::format("fit failed on {}: {}", result.recordings[ri], e.what()));
+        }
+        acc.fit_s += Seconds(t0);
+        const RecordingDepthObservations observations = LoadDepthObservations(recording);
+        t0 = std::chrono::steady_clock::now();
+        try {
+          fit::FitOptions with_depth;
+          with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
+          const fit::FitResult fitted = fit::FitMotion(lifted, with_depth, &observations.pointers);
+          acc.fitted_depth.Add(truth, &fitted.fitted);
+        } catch (const Error& e) {
+          acc.fitted_depth.Add(truth, nullptr);
+          if (progress) progress(fmt::format("fit with E_d failed on {}: {}", result.recordings[ri], e.what()));
+        }
+        acc.fit_depth_s += Seconds(t0);
+      }
+      acc.recordings += 1;
+      acc.frames += truth.num_frames();
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+    const SetupResult r = acc.Result(distance, angle);
+    result.setups.push_back(r);
+    bool in_band = false;
+    for (double d : options.band_distances_m)
+      for (double a : options.band_angles_deg) in_band = in_band || (d == distance && a == angle);
+    if (in_band) band.Add(acc);
+    if (progress)
+      progress(fmt::format("{:.1f} m {:>2.0f} deg: naive {:.1f} mm, lifted {:.1f} mm ({:.1f}% of joints), fit {:.1f} mm, "
+                           "fit+E_d {:.1f} mm",
+                           distance, angle, 1e3 * r.naive.mpjpe_m, 1e3 * r.lifted.mpjpe_m, 100 * r.lifted.coverage,
+                           1e3 * r.fitted.mpjpe_m, 1e3 * r.fitted_depth.mpjpe_m));
+  }
+  result.band = band.Result(kNaN, kNaN);
+  result.seconds = Seconds(start);
+  return result;
+}
+
+namespace {
+
+std::string Mm(double m) { return std::isfinite(m) ? fmt::format("{:.1f}", 1e3 * m) : "-"; }
+std::string Cell(const MethodError& e) {
+  return std::isfinite(e.mpjpe_m) ? fmt::format("{} ({:.0f}%)", Mm(e.mpjpe_m), 100.0 * e.coverage) : "-";
+}
+
+// A two-panel line plot: MPJPE vs distance (angle 0) and vs angle (at the sweep distance).
+std::string Svg(const DepthExperimentResult& result, const DepthExperimentOptions& options) {
+  struct Series {
+    const char* name;
+    const char* colour;
+    MethodError SetupResult::*member;
+  };
+  const Series series[] = {{"naive lifter", "#999999", &SetupResult::naive},
+                           {"lifter", "#1f77b4", &SetupResult::lifted},
+                           {"lifter + fit", "#ff7f0e", &SetupResult::fitted},
+                           {"lifter + fit + E_d", "#2ca02c", &SetupResult::fitted_depth}};
+  double y_max = 0.0;
+  for (const auto& s : result.setups)
+    for (const auto& se : series)
+      if (std::isfinite((s.*se.member).mpjpe_m)) y_max = std::max(y_max, 1e3 * (s.*se.member).mpjpe_m);
+  y_max = std::ceil(y_max / 20.0) * 20.0 + 20.0;
+  const int panel_w = 360, panel_h = 260, left = 60, top = 40, gap = 90;
+  std::string svg = fmt::format(
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" "
+      "font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
+      left + 2 * panel_w + gap + 20, top + panel_h + 110);
+  auto panel = [&](int x0, const std::string& title, const std::string& x_label, double x_min, double x_max,
+                   auto select, auto x_of) {
+    auto px = [&](double x) { return x0 + (x - x_min) / (x_max - x_min) * panel_w; };
+    auto py = [&](double y) { return top + panel_h - y / y_max * panel_h; };
+    svg += fmt::format("<text x=\"{}\" y=\"{}\" font-weight=\"bold\">{}</text>\n", x0, top - 15, title);
+    svg += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#333\"/>\n", x0, top,
+                       panel_w, panel_h);
+    for (double y = 0; y <= y_max + 1e-9; y += 20) {
+      svg += fmt::format("<line x1=\"{}\" y1=\"{:.1f}\" x2=\"{}\" y2=\"{:.1f}\" stroke=\"#eee\"/>\n", x0, py(y),
+                         x0 + panel_w, py(y));
+      svg += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\">{:.0f}</text>\n", x0 - 5, py(y) + 4, y);
+    }
+    for (const auto& s : result.setups)
+      if (select(s))
+        svg += fmt::format("<text x=\"{:.1f}\" y=\"{}\" text-anchor=\"middle\">{:g}</text>\n", px(x_of(s)),
+                           top + panel_h + 16, x_of(s));
+    svg += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n", x0 + panel_w / 2,
+                       top + panel_h + 34, x_label);
+    // Target lines: 50 mm (lifting) and 35 mm (lifting + fitting).
+    for (double target : {50.0, 35.0})
+      if (target < y_max)
+        svg += fmt::format("<line x1=\"{}\" y1=\"{:.1f}\" x2=\"{}\" y2=\"{:.1f}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>"
+                           "<text x=\"{}\" y=\"{:.1f}\" fill=\"#c00\">{:.0f} mm target</text>\n",
+                           x0, py(target), x0 + panel_w, py(target), x0 + panel_w - 80, py(target) - 3, target);
+    for (const auto& se : series) {
+      std::string points;
+      for (const auto& s : result.setups)
+        if (select(s) && std::isfinite((s.*se.member).mpjpe_m))
+          points += fmt::format("{:.1f},{:.1f} ", px(x_of(s)), py(1e3 * (s.*se.member).mpjpe_m));
+      svg += fmt::format("<polyline points=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"2\"/>\n", points, se.colour);
+      for (const auto& s : result.setups)
+        if (select(s) && std::isfinite((s.*se.member).mpjpe_m))
+          svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"3\" fill=\"{}\"/>\n", px(x_of(s)),
+                             py(1e3 * (s.*se.member).mpjpe_m), se.colour);
+    }
+  };
+  double d_min = 1e9, d_max = -1e9, a_min = 1e9, a_max = -1e9;
+  for (double d : options.sweep_distances_m) d_min = std::min(d_min, d), d_max = std::max(d_max, d);
+  for (double a : options.sweep_angles_deg) a_min = std::min(a_min, a), a_max = std::max(a_max, a);
+  const double sweep_d = options.sweep_angle_distance_m;
+  panel(left, "MPJPE (mm) vs distance, angle 0 deg", "distance (m)", d_min - 0.25, d_max + 0.25,
+        [](const SetupResult& s) { return s.angle_deg == 0.0; }, [](const SetupResult& s) { return s.distance_m; });
+  panel(left + panel_w + gap, fmt::format("MPJPE (mm) vs angle, {:g} m", sweep_d), "viewing angle (deg)",
+        a_min - 7.5, a_max + 7.5, [sweep_d](const SetupResult& s) { return s.distance_m == sweep_d; },
+        [](const SetupResult& s) { return s.angle_deg; });
+  int lx = left;
+  for (const auto& se : series) {
+    svg += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"14\" height=\"4\" fill=\"{}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
+                       lx, top + panel_h + 62, se.colour, lx + 18, top + panel_h + 67, se.name);
+    lx += 190;
+  }
+  svg += "</svg>\n";
+  return svg;
+}
+
+}  // namespace
+
+void WriteDepthExperimentReport(const DepthExperimentResult& result, const DepthExperimentOptions& options,
+                                const fs::path& markdown_path, const std::string& command_line) {
+  const fs::path svg_path = fs::path(markdown_path).replace_extension(".svg");
+  std::string md;
+  md += "# Depth pipeline accuracy: lifting and fitting on simulated recordings of real motion\n\n";
+  md += fmt::format("Produced by `{}` ({:.0f} s on this machine). Rerun it to reproduce every number.\n\n",
+                    command_line, result.seconds);
+  md += "## Protocol\n\n";
+  md += fmt::format(
+      "- Ground truth: {} UI-PRMD Kinect recordings (real motion captured by other people; movements {}, "
+      "subjects s01-s{:02d}, correct repetition e01, first {} frames each), joint positions from the io "
+      "reader's forward kinematics.\n",
+      result.recordings.size(), fmt::join(options.movements, ", "), options.subjects,
+      options.max_frames > 0 ? std::to_string(options.max_frames) : std::string("all"));
+  md += "- Rendering: **our own simulator** (`kinemo simulate`, docs/DEPTH.md): capsule body around the bones "
+        "(radii from ANSUR II circumferences x a per-recording build factor in [0.85, 1.2]), wall 1 m behind the "
+        "subject, floor; Kinect v1 geometry (640x480, f = 580 px, baseline 7.5 cm, camera 1 m above the floor "
+        "looking at the hip centre); disparity noise sigma_z = 1.425e-3 z^2 (Khoshelham & Elberink 2012), 60% of "
+        "its variance spatially correlated over 8 px cells; 1/8 px disparity quantisation; projector shadows, "
+        "edge dropouts, random dropouts; 2D keypoints = projected joints + 2 cm-equivalent Gaussian noise, "
+        "occluded joints get 0.35x confidence and 2.5x noise, 2% missed. These recordings were **not rendered "
+        "by other tools**, as the issue's target protocol asks; the lifter was designed knowing this simulator, "
+        "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
+  md += "- Each recording is written as a recording folder, read back and lifted exactly as `kinemo lift` does; "
+        "the fit is `fit::FitMotion` with default options (online mode), once without and once with E_d "
+        "(`DepthImageObservation` on the recording's depth images, `depth_surface_offset_m` = 0.05).\n";
+  md += "- Metric: mean per-joint position error (MPJPE) over the 16 core joints vs the motion's joint centres, "
+        "in the motion's world frame, over the joints the method produced; the percentage in brackets is the "
+        "share of ground-truth joints produced (lifting leaves joints without valid depth missing; the fit "
+        "bridges them). The naive lifter is the issue's \"simplest lifter\": the median depth at the keypoint "
+        "pixel, back-projected.\n\n";
+  auto table = [&](const std::string& title, auto select) {
+    md += "## " + title + "\n\n";
+    md += "| distance (m) | angle (deg) | frames | naive lifter | lifter | lifter + fit | lifter + fit + E_d |\n";
+    md += "|---|---|---|---|---|---|---|\n";
+    for (const auto& s : result.setups)
+      if (select(s))
+        md += fmt::format("| {:g} | {:g} | {} | {} | {} | {} | {} |\n", s.distance_m, s.angle_deg, s.frames,
+                          Cell(s.naive), Cell(s.lifted), Cell(s.fitted), Cell(s.fitted_depth));
+    md += "\nMPJPE in mm (share of ground-truth joints produced).\n\n";
+  };
+  table("Distance sweep (angle 0 deg)", [](const SetupResult& s) { return s.angle_deg == 0.0; });
+  table(fmt::format("Angle sweep ({:g} m)", options.sweep_angle_distance_m),
+        [&](const SetupResult& s) { return s.distance_m == options.sweep_angle_distance_m; });
+  table("All set-ups", [](const SetupResult&) { return true; });
+  md += fmt::format("![MPJPE vs distance and angle]({})\n\n", svg_path.filename().string());
+  const auto& b = result.band;
+  md += "## Target band: 2-3 m, 0-60 deg (pooled)\n\n";
+  md += "| method | MPJPE (mm) | joints produced | target | met |\n|---|---|---|---|---|\n";
+  auto row = [&](const char* name, const MethodError& e, double target) {
+    md += fmt::format("| {} | {} | {:.1f}% | {} | {} |\n", name, Mm(e.mpjpe_m), 100.0 * e.coverage,
+                      target > 0 ? fmt::format("<= {:.0f} mm", 1e3 * target) : std::string("-"),
+                      target > 0 ? (e.mpjpe_m <= target ? "yes" : "**no**") : std::string("-"));
+  };
+  row("naive lifter (median at the keypoint)", b.naive, 0.0);
+  row("lifter", b.lifted, 0.050);
+  row("lifter + fit (no E_d)", b.fitted, 0.035);
+  row("lifter + fit + E_d", b.fitted_depth, 0.035);
+  md += "\n## Per joint in the target band (mm)\n\n| joint | naive | lifter | lifter + fit | lifter + fit + E_d |\n"
+        "|---|---|---|---|---|\n";
+  for (int c = 0; c < kNumCoreJoints; ++c)
+    md += fmt::format("| {} | {} | {} | {} | {} |\n", ToString(static_cast<CoreJoint>(c)), Mm(b.naive.per_joint_m[c]),
+                      Mm(b.lifted.per_joint_m[c]), Mm(b.fitted.per_joint_m[c]), Mm(b.fitted_depth.per_joint_m[c]));
+  md += fmt::format("\nTiming in the band (this machine, shared with other jobs): lifting incl. reading the PNG "
+                    "and keypoint JSON {:.0f} us/frame; fit {:.2f} ms/frame, with E_d {:.2f} ms/frame. The lifting "
+                    "kernel alone is measured by `bench/depth_benchmark`.\n\n",
+                    b.lift_us_per_frame, b.fit_ms_per_frame, b.fit_depth_ms_per_frame);
+  md += "## Caveats\n\n"
+        "- Simulator, not a sensor: real structured-light data has multipath, IR interference, hair and dark "
+        "clothing dropouts, and detector errors that are not Gaussian (left/right swaps, limbs hallucinated on "
+        "the background). None of that is modelled here.\n"
+        "- The ground truth is Kinect v2 skeleton data (itself noisy), used as joint centres; the capsule body "
+        "is built around those centres, so the surface-to-centre offset is well defined here in a way it is not "
+        "on a real body.\n"
+        "- The 2D keypoint noise (2 cm at the joint) is an assumption, not a measurement of a detector.\n";
+  std::ofstream out(markdown_path);
+  out << md;
+  if (!out) throw IoError(fmt::format("{}: cannot write the report", markdown_path.string()));
+  std::ofstream svg(svg_path);
+  svg << Svg(result, options);
+  if (!svg) throw IoError(fmt::format("{}: cannot write the plot", svg_path.string()));
+}
+
+}  // namespace kinemo::depth
