@@ -17,6 +17,8 @@ constexpr double kRadToDeg = 180.0 / std::numbers::pi;
 // Limits that keep hostile files from exhausting memory; real skeletons have < 200 joints.
 constexpr int kMaxBvhJoints = 10000;
 constexpr int kMaxBvhChannelsPerJoint = 6;
+// Nesting bound (the parser recurses per level); a human chain is < 30 deep.
+constexpr int kMaxBvhDepth = 256;
 // Channel values beyond this (file units or degrees) are corrupt, not motion.
 constexpr double kMaxBvhChannelValue = 1e9;
 
@@ -96,9 +98,11 @@ std::string UniqueName(const std::vector<BvhJoint>& joints, const std::string& b
 }
 
 // Parses "ROOT|JOINT name { ... }" or "End Site { ... }" after its keyword.
-void ParseNode(TokenStream& ts, BvhDocument* doc, int parent, bool end_site, std::int64_t line) {
+void ParseNode(TokenStream& ts, BvhDocument* doc, int parent, bool end_site, std::int64_t line,
+               int depth) {
   if (static_cast<int>(doc->joints.size()) >= kMaxBvhJoints)
     ts.Fail(line, fmt::format("more than {} joints", kMaxBvhJoints));
+  if (depth > kMaxBvhDepth) ts.Fail(line, fmt::format("joints nested deeper than {}", kMaxBvhDepth));
   BvhJoint joint;
   joint.parent = parent;
   joint.is_end_site = end_site;
@@ -146,8 +150,8 @@ void ParseNode(TokenStream& ts, BvhDocument* doc, int parent, bool end_site, std
     const Token t = ts.Next();
     if (t.text == "}") break;
     if (end_site) ts.Fail(t.line, fmt::format("expected '}}' closing End Site, found '{}'", t.text));
-    if (t.text == "JOINT") ParseNode(ts, doc, index, false, t.line);
-    else if (t.text == "End") ParseNode(ts, doc, index, true, t.line);
+    if (t.text == "JOINT") ParseNode(ts, doc, index, false, t.line, depth + 1);
+    else if (t.text == "End") ParseNode(ts, doc, index, true, t.line, depth + 1);
     else ts.Fail(t.line, fmt::format("expected 'JOINT', 'End Site' or '}}', found '{}'", t.text));
   }
 }
@@ -261,7 +265,7 @@ BvhDocument ParseBvh(std::string_view text, const std::string& source_name) {
   TokenStream ts(lines, first + 1, motion_line, source_name);
   const Token root = ts.Next();
   if (root.text != "ROOT") ts.Fail(root.line, fmt::format("expected 'ROOT', found '{}'", root.text));
-  ParseNode(ts, &doc, -1, false, root.line);
+  ParseNode(ts, &doc, -1, false, root.line, 0);
   if (!ts.done())
     ts.Fail(ts.Peek().line, fmt::format("unexpected '{}' after the root's closing brace "
                                         "(only one ROOT is supported)", ts.Peek().text));
@@ -302,7 +306,9 @@ BvhDocument ParseBvh(std::string_view text, const std::string& source_name) {
     throw ParseError(source_name, {frames_line, -1},
                      fmt::format("header says {} frames but only {} lines follow (truncated file?)",
                                  expected_frames, lines_left));
-  doc.values.resize(expected_frames, channels);
+  // Rows are stored as they are validated, so memory follows the file's content, never
+  // the header's claims.
+  std::vector<double> rows;
   std::int64_t f = 0;
   for (; li < lines.size(); ++li) {
     if (Trim(lines[li]).empty()) continue;
@@ -320,7 +326,7 @@ BvhDocument ParseBvh(std::string_view text, const std::string& source_name) {
         throw ParseError(source_name, {line_no, -1},
                          fmt::format("value {} '{}' is not a finite number within +-{:g}", c + 1,
                                      Trim(fields[c]), kMaxBvhChannelValue));
-      doc.values(f, c) = v;
+      rows.push_back(v);
     }
     ++f;
   }
@@ -328,6 +334,8 @@ BvhDocument ParseBvh(std::string_view text, const std::string& source_name) {
     throw ParseError(source_name, {static_cast<std::int64_t>(lines.size()), -1},
                      fmt::format("header says {} frames, file has {} (truncated file?)",
                                  expected_frames, f));
+  doc.values = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+      rows.data(), static_cast<Eigen::Index>(f), channels);
   return doc;
 }
 
@@ -508,6 +516,7 @@ Motion BvhToMotion(const BvhDocument& doc, const std::string& source_name, const
                                                     parents, std::nullopt, offsets);
     for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
   }
+  internal::CheckMotionSize(doc.num_frames(), layout->num_joints(), source_name);
   const double rate = options.rate_hz > 0.0 ? options.rate_hz : 1.0 / doc.frame_time_s;
   Motion motion(layout, rate);
   motion.metadata.source_file = source_name;

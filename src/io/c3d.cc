@@ -111,6 +111,8 @@ void ParseParameters(const Reader& r, std::size_t start, std::size_t end, C3dDoc
       for (int d = 0; d < dims; ++d) {
         p.dimensions.push_back(r.U8(cursor++));
         count *= static_cast<std::size_t>(p.dimensions.back());
+        // Stored data cannot exceed the file: also stops size_t overflow of the product.
+        if (count > r.size()) r.Fail(cursor, fmt::format("parameter '{}': dimensions exceed the file size", name));
       }
       const int element = std::abs(p.data_type);
       if (element != 1 && element != 2 && element != 4)
@@ -183,8 +185,14 @@ C3dDocument ParseC3d(std::string_view bytes, const std::string& source_name, con
   ParseParameters(r, parameter_start, parameter_end, &doc);
 
   // POINT parameters take precedence over the header's 16-bit fields where present.
-  if (const auto* used = Find(doc, "POINT:USED"); used && !used->numbers.empty())
-    doc.num_points = static_cast<int>(used->numbers[0]) & 0xFFFF;
+  // Parameter numbers may be floats of any value: convert only what is in range.
+  auto in_range = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  if (const auto* used = Find(doc, "POINT:USED"); used && !used->numbers.empty()) {
+    double v = used->numbers[0];
+    if (used->data_type == 2 && v < 0) v += 65536.0;  // an unsigned word stored as int16
+    if (!in_range(v, 0, kMaxPoints)) r.Fail(0, fmt::format("POINT:USED {} is not a point count", v));
+    doc.num_points = static_cast<int>(v);
+  }
   if (const auto* scale = Find(doc, "POINT:SCALE"); scale && !scale->numbers.empty())
     doc.point_scale = scale->numbers[0];
   if (const auto* rate = Find(doc, "POINT:RATE"); rate && !rate->numbers.empty() && rate->numbers[0] > 0)
@@ -194,7 +202,7 @@ C3dDocument ParseC3d(std::string_view bytes, const std::string& source_name, con
     // Stored as a signed 16-bit word by most writers: values above 32767 wrap.
     double f = frames->numbers[0];
     if (frames->data_type == 2 && f < 0) f += 65536.0;
-    if (f > doc.header_frames) doc.header_frames = static_cast<int>(f);
+    if (in_range(f, 0, 1e9) && f > doc.header_frames) doc.header_frames = static_cast<int>(f);
   }
   if (!std::isfinite(doc.point_scale) || doc.point_scale == 0.0)
     r.Fail(12, fmt::format("point scale factor {} must be finite and non-zero", doc.point_scale));

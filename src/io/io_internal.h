@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -56,5 +57,17 @@ inline void RequireLayout(const ReadOptions& options, std::string_view expected_
 // Checks a value read from a file; coordinates beyond this magnitude (in metres after
 // conversion) are not a human body and almost certainly a corrupt file (1e6 m = 1000 km).
 inline constexpr double kMaxCoordinateMagnitudeM = 1e6;
+
+// Largest motion a reader builds, in joint samples (frames x joints; 32 bytes each, so
+// about 1 GB): a 30-minute 120 Hz capture of 100 markers is 22 million. Readers whose output
+// size is not bounded by the file's own size (padding of short rows, end sites multiplied
+// by frames) check it so that a small hostile file cannot exhaust memory.
+inline constexpr std::int64_t kMaxMotionSamples = 30'000'000;
+
+inline void CheckMotionSize(std::int64_t frames, std::int64_t joints, const std::string& source) {
+  if (joints > 0 && frames > kMaxMotionSamples / joints)
+    throw ParseError(source, {}, fmt::format("{} frames x {} joints exceeds the limit of {} joint samples",
+                                             frames, joints, kMaxMotionSamples));
+}
 
 }  // namespace kinemo::io::internal

@@ -116,6 +116,8 @@ Motion ParseNativeCsv(std::string_view text, const std::string& source_name,
         if (f.empty()) {
           v[a] = kNaN;
           ++empty;
+        } else if (ParseDouble(f, &v[a], true) && std::isnan(v[a])) {
+          ++empty;  // "nan" marks a missing joint like an empty field
         } else if (!ParseDouble(f, &v[a], true) || std::isinf(v[a])) {
           throw ParseError(source_name, {line_no, -1},
                            fmt::format("column '{}': '{}' is not a number", header[idx[a]], f));

@@ -1,6 +1,8 @@
 #include "kinemo/io/native_json.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -24,8 +26,27 @@ std::string GetString(const json& object, const char* key, const std::string& so
   return v.get<std::string>();
 }
 
+// Nesting depth, computed without recursion (a hostile file may nest thousands deep).
+int MaxDepth(const json& root) {
+  int deepest = 0;
+  std::vector<std::pair<const json*, int>> stack = {{&root, 1}};
+  while (!stack.empty()) {
+    const auto [node, depth] = stack.back();
+    stack.pop_back();
+    deepest = std::max(deepest, depth);
+    if (node->is_structured())
+      for (const auto& child : *node) stack.emplace_back(&child, depth + 1);
+  }
+  return deepest;
+}
+
+// {"id", "joints": [..], "parents": [..], "rest_offsets_m": [[x, y, z]], "core": {k: [a, b]}}
+constexpr int kMaxLayoutJsonDepth = 4;  // object > array > [x, y, z] > number
+
 LayoutPtr LayoutFromJson(const json& j, const std::string& source) {
   if (!j.is_object()) Fail(source, "\"layout\" must be an object {\"id\", \"joints\", \"parents\"}");
+  if (MaxDepth(j) > kMaxLayoutJsonDepth)
+    Fail(source, "\"layout\" is nested too deeply (expected id, joints, parents, rest_offsets_m, core)");
   LayoutPtr parsed = ParseLayoutJson(j.dump(), source + " (layout)");
   // A registered id with the registered tree is the registered layout (same core mapping,
   // shared pointer); anything else stays a custom layout.

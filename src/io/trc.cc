@@ -99,7 +99,9 @@ Motion ParseTrc(std::string_view text, const std::string& source_name, const Rea
     // Writers disagree on a trailing tab; an extra empty last field is tolerated.
     while (fields.size() > expected_fields && Trim(fields.back()).empty()) fields.pop_back();
     if (fields.size() < expected_fields) {
-      // Trailing missing markers may be cut off entirely.
+      // Trailing missing markers may be cut off entirely; the padding is bounded by
+      // the motion size limit.
+      internal::CheckMotionSize(motion.num_frames() + 1, markers, source_name);
       fields.resize(expected_fields, std::string_view());
     }
     if (fields.size() != expected_fields)
