@@ -1,4 +1,6 @@
 // kinemo info FILE [--json]: what a motion file holds.
+#include <map>
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -67,6 +69,13 @@ int RunInfo(const InfoArgs& args) {
              image_space ? " (image space: u right, v down; not metres)" : " (metres, +Y up)");
   if (auto it = motion.metadata.extra.find("truncated"); it != motion.metadata.extra.end())
     fmt::print("TRUNCATED: {}\n", it->second);
+  if (!motion.metadata.frame_labels.empty()) {
+    std::map<std::string, int> counts;
+    for (const auto& l : motion.metadata.frame_labels) ++counts[l];
+    std::string summary;
+    for (const auto& [label, count] : counts) summary += fmt::format("{}{} x{}", summary.empty() ? "" : ", ", label, count);
+    fmt::print("labels:    per-frame: {}\n", summary);
+  }
   if (auto it = motion.metadata.extra.find("rate_assumed"); it != motion.metadata.extra.end())
     fmt::print("note:      the file states no rate; assumed (pass --rate)\n");
   fmt::print("frames:    {}\n", motion.num_frames());
