@@ -37,7 +37,7 @@ find_package(Threads REQUIRED)
 set(KINEMO_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
 # Modules in dependency order (see docs/ARCHITECTURE.md). Each owns one concern.
-set(KINEMO_MODULES core io signal optim fit depth dtw eval stream server)
+set(KINEMO_MODULES core io signal optim fit depth dtw eval stream server experiment)
 set(KINEMO_MODULE_TARGETS "")
 foreach(module IN LISTS KINEMO_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${module}/CMakeLists.txt)

@@ -1,0 +1,800 @@
+#include "kinemo/experiment/paper.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <set>
+
+#include <Eigen/Geometry>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "kinemo/core/error.h"
+#include "kinemo/core/svg_plot.h"
+#include "kinemo/depth/depth_observation.h"
+#include "kinemo/depth/lifting.h"
+#include "kinemo/depth/simulator.h"
+#include "kinemo/eval/action_spec.h"
+#include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/template.h"
+#include "kinemo/eval/uiprmd_experiment.h"
+#include "kinemo/fit/fitter.h"
+#include "kinemo/io/motion_io.h"
+#include "kinemo/io/text.h"
+#include "kinemo/optim/comparison.h"
+#include "kinemo/signal/filters.h"
+#include <fmt/ranges.h>
+
+namespace kinemo::experiment {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+const std::vector<std::string> kSectionIds = {"optimizers", "accuracy", "time",
+                                              "distance",   "ablation", "beyond"};
+
+// The paper's actions and the UI-PRMD movements that stand for them (issue 9): squat ->
+// m01 deep squat, lateral raise -> m07 standing shoulder abduction; m05 and m10 have no
+// counterpart in the paper. Paper accuracies from METHOD.md section 3.
+struct PaperAction {
+  const char* paper_name;
+  const char* movement;  // "" = no public recordings here
+  const char* paper_accuracy;
+};
+const PaperAction kPaperActions[] = {
+    {"squat", "m01", "99.35%"},
+    {"lateral raise", "m07", "96.58% (abstract: 99.23%)"},
+    {"shoulder press", "", "97.81%"},
+    {"Arnold press", "", "98.01%"},
+    {"(none: sit to stand)", "m05", "-"},
+    {"(none: shoulder scaption)", "m10", "-"},
+};
+const char* kMovementNames[][2] = {{"m01", "deep squat"},
+                                   {"m05", "sit to stand"},
+                                   {"m07", "standing shoulder abduction"},
+                                   {"m10", "standing shoulder scaption"}};
+
+std::string MovementName(const std::string& id) {
+  for (const auto& m : kMovementNames)
+    if (id == m[0]) return m[1];
+  return id;
+}
+
+std::string Pct(double x) { return std::isfinite(x) ? fmt::format("{:.1f}%", 100.0 * x) : "-"; }
+
+json CountsJson(const eval::BinaryCounts& c) {
+  return {{"true_positive", c.true_positive},   {"false_negative", c.false_negative},
+          {"true_negative", c.true_negative},   {"false_positive", c.false_positive},
+          {"accuracy", c.accuracy()},           {"balanced_accuracy", c.balanced_accuracy()},
+          {"sensitivity", c.sensitivity()},     {"specificity", c.specificity()}};
+}
+
+struct Context {
+  const PaperExperimentOptions& options;
+  const PaperProgress& progress;
+  double done = 0.0;  // fraction of the run finished before the current section
+  double share = 0.0;  // fraction this section stands for
+  void Say(double within, const std::string& message) const {
+    if (progress) progress(std::clamp(done + share * within, 0.0, 1.0), message);
+  }
+  fs::path uiprmd() const { return options.data_dir / "ui-prmd"; }
+};
+
+// ---- shared pieces --------------------------------------------------------------------
+
+struct LabelledMotion {
+  Motion motion;
+  bool correct = true;
+};
+
+// Reads every UI-PRMD recording of `movement`, in file-name order.
+std::vector<LabelledMotion> ReadMovement(const fs::path& uiprmd, const std::string& movement,
+                                         const std::set<std::string>& subjects = {}) {
+  std::vector<LabelledMotion> out;
+  for (const char* kind : {"Segmented_Movements", "Incorrect_Segmented_Movements"}) {
+    const fs::path dir = uiprmd / kind / "Kinect" / "Positions";
+    if (!fs::is_directory(dir)) continue;
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().filename().string().rfind(movement + "_", 0) == 0) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) {
+      Motion m = io::ReadMotion(f);
+      if (!subjects.empty() && !subjects.count(m.metadata.subject)) continue;
+      out.push_back({std::move(m), std::string(kind) == "Segmented_Movements"});
+    }
+  }
+  if (out.empty())
+    throw IoError(fmt::format("{}: no UI-PRMD recordings of movement {}", uiprmd.string(), movement));
+  return out;
+}
+
+std::vector<std::string> MovementsFound(const fs::path& uiprmd) {
+  std::set<std::string> found;
+  const fs::path dir = uiprmd / "Segmented_Movements" / "Kinect" / "Positions";
+  if (!fs::is_directory(dir))
+    throw IoError(fmt::format("{}: not a UI-PRMD folder (expected Segmented_Movements/Kinect/Positions)",
+                              uiprmd.string()));
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() > 3 && name[0] == 'm') found.insert(name.substr(0, 3));
+  }
+  return {found.begin(), found.end()};
+}
+
+eval::ActionSpec SpecFor(const fs::path& actions_dir, const std::string& movement) {
+  if (fs::is_directory(actions_dir))
+    for (const auto& e : fs::directory_iterator(actions_dir)) {
+      if (e.path().extension() != ".json") continue;
+      eval::ActionSpec spec = eval::LoadActionSpec(e.path());
+      if (spec.dataset_movement == movement) return spec;
+    }
+  return eval::ActionSpec::Generic();
+}
+
+std::vector<std::string> AngleNames(const eval::ActionSpec& spec) {
+  std::vector<std::string> names;
+  for (const auto& a : spec.angles) names.push_back(a.name);
+  return names;
+}
+
+eval::MotionTemplate BuildFrom(const std::vector<const LabelledMotion*>& training,
+                               const eval::ActionSpec& spec) {
+  std::vector<eval::TrainingRecording> recordings;
+  const auto names = AngleNames(spec);
+  for (const auto* r : training)
+    recordings.push_back({eval::PrepareSeries(r->motion, spec, names), r->correct,
+                          r->motion.metadata.subject, r->motion.metadata.repetition,
+                          r->motion.metadata.source_file});
+  return eval::BuildTemplate(recordings, spec);
+}
+
+fit::FitOptions PaperFitOptions() {
+  fit::FitOptions o;
+  o.cold_start = fit::ColdStartStrategy::kLmPso;  // the paper's LM-PSO (Fig. 1)
+  return o;
+}
+
+// ---- 1. optimisers --------------------------------------------------------------------
+
+SectionResult Optimizers(Context& ctx) {
+  SectionResult s{"optimizers", "1. Optimisers (paper Fig. 4)"};
+  optim::ComparisonOptions o;
+  o.num_seeds = ctx.options.reduced ? 3 : ctx.options.optimizer_seeds;
+  if (ctx.options.reduced) o.dimensions = {10};
+  ctx.Say(0.0, fmt::format("optimisers: {} seeds x {} dimensions", o.num_seeds, o.dimensions.size()));
+  const optim::ComparisonResult r = optim::RunOptimizerComparison(o);
+  std::vector<std::string> plot_names;
+  std::map<std::pair<std::string, int>, std::vector<PlotSeries>> curves;
+  for (const auto& c : r.cells) {
+    PlotSeries series{optim::ToString(c.method), {}, c.median_curve};
+    for (std::size_t k = 0; k < c.median_curve.size(); ++k) series.x.push_back(static_cast<double>(k));
+    curves[{c.function, c.dimension}].push_back(std::move(series));
+  }
+  for (auto& [key, series] : curves) {
+    const std::string name = fmt::format("fig4_{}_{}d.svg", key.first, key.second);
+    LinePlotOptions po;
+    po.title = fmt::format("{} (d = {}): median best f over {} seeds", key.first, key.second, o.num_seeds);
+    po.x_label = "iteration (see protocol)";
+    po.y_label = "best f";
+    po.log_y = true;
+    s.plots.emplace_back(name, RenderLinePlotSvg(series, po));
+    plot_names.push_back("plots/" + name);
+  }
+  s.markdown = optim::ComparisonMarkdown(r, plot_names);
+  json j = json::array();
+  for (const auto& c : r.cells)
+    j.push_back({{"function", c.function}, {"dimension", c.dimension},
+                 {"method", optim::ToString(c.method)}, {"runs", c.runs}, {"successes", c.successes},
+                 {"success_rate", c.runs ? static_cast<double>(c.successes) / c.runs : 0.0},
+                 {"median_iterations_to_success", std::isfinite(c.median_iterations_to_success)
+                                                      ? json(c.median_iterations_to_success) : json()},
+                 {"median_evaluations_to_success", std::isfinite(c.median_evaluations_to_success)
+                                                       ? json(c.median_evaluations_to_success) : json()},
+                 {"paper_iterations", optim::PaperIterations(c.function_id, c.method)},
+                 {"mean_seconds", c.mean_seconds}});
+  s.json = json{{"seeds", o.num_seeds}, {"cells", j}}.dump();
+  return s;
+}
+
+// ---- 2. accuracy per action -----------------------------------------------------------
+
+eval::UiPrmdExperimentResult RunEval(Context& ctx, const std::vector<std::string>& movements,
+                                     std::function<Motion(const Motion&)> preprocess = {},
+                                     std::function<void(eval::ActionSpec*)> adjust = {},
+                                     bool force_generic = false, bool personal = true,
+                                     bool recognition = true) {
+  eval::UiPrmdExperimentOptions o;
+  o.data_dir = ctx.uiprmd();
+  o.movements = movements;
+  o.actions_dir = ctx.options.actions_dir;
+  o.preprocess = std::move(preprocess);
+  o.adjust_spec = std::move(adjust);
+  o.force_generic = force_generic;
+  o.personal = personal;
+  o.recognition = recognition;
+  return eval::RunUiPrmdExperiment(o);
+}
+
+std::vector<std::string> PaperMovements(Context& ctx) {
+  const auto found = MovementsFound(ctx.uiprmd());
+  std::vector<std::string> out;
+  for (const char* m : {"m01", "m05", "m07", "m10"})
+    if (std::find(found.begin(), found.end(), m) != found.end()) out.push_back(m);
+  if (out.empty())
+    throw IoError(fmt::format("{}: none of the movements m01, m05, m07, m10", ctx.uiprmd().string()));
+  return out;
+}
+
+SectionResult Accuracy(Context& ctx) {
+  SectionResult s{"accuracy", "2. Accuracy per action (paper Fig. 6a)"};
+  const auto movements = PaperMovements(ctx);
+  ctx.Say(0.0, "accuracy: leave-one-subject-out on UI-PRMD " + fmt::format("{}", fmt::join(movements, ",")));
+  const auto r = RunEval(ctx, movements, {}, {}, false, true, true);
+  std::string md;
+  md += "Protocol: UI-PRMD Kinect recordings (10 subjects x 10 repetitions, correct and incorrect), "
+        "leave-one-subject-out: per fold the template is built from the nine training subjects' "
+        "recordings and its score and threshold calibrated on them only; every recording of the "
+        "held-out subject is judged. Verdict = correct vs incorrect execution. The paper's own "
+        "data (50 volunteers, its four exercises) is not public; the rows map its exercises to "
+        "the nearest UI-PRMD movements.\n\n";
+  md += "| paper action | UI-PRMD movement | paper accuracy | ours: accuracy | balanced | sensitivity | specificity | decisions | personal-reference accuracy |\n";
+  md += "|---|---|---|---|---|---|---|---|---|\n";
+  json rows = json::array();
+  for (const auto& a : kPaperActions) {
+    if (std::string(a.movement).empty()) {
+      md += fmt::format("| {} | no public recordings here | {} | not measured | | | | | |\n", a.paper_name,
+                        a.paper_accuracy);
+      continue;
+    }
+    const auto it = std::find_if(r.movements.begin(), r.movements.end(),
+                                 [&](const auto& m) { return m.movement == a.movement; });
+    if (it == r.movements.end()) continue;
+    const auto& c = it->cross_subject;
+    md += fmt::format("| {} | {} {} | {} | {} | {} | {} | {} | {} | {} |\n", a.paper_name, a.movement,
+                      MovementName(a.movement), a.paper_accuracy, Pct(c.accuracy()),
+                      Pct(c.balanced_accuracy()), Pct(c.sensitivity()), Pct(c.specificity()), c.total(),
+                      it->personal.total() ? Pct(it->personal.accuracy()) : "-");
+    rows.push_back({{"paper_action", a.paper_name}, {"movement", a.movement},
+                    {"paper_accuracy", a.paper_accuracy}, {"cross_subject", CountsJson(c)},
+                    {"personal", CountsJson(it->personal)}, {"spec", it->spec_id},
+                    {"mean_evaluation_ms", it->mean_evaluation_ms}});
+  }
+  const auto& rec = r.recognition;
+  md += fmt::format("\nRecognition ({}-way, nearest template of the fold library, all recordings of the "
+                    "held-out subject): **{}** ({} of correct executions only). The paper does not "
+                    "report recognition separately.\n\n",
+                    rec.labels.size(), Pct(rec.accuracy()), Pct(rec.correct_only_accuracy()));
+  if (!rec.labels.empty()) {
+    md += "| true \\ recognised |";
+    for (const auto& l : rec.labels) md += " " + l + " |";
+    md += "\n|---|";
+    for (std::size_t i = 0; i < rec.labels.size(); ++i) md += "---|";
+    md += "\n";
+    for (std::size_t i = 0; i < rec.labels.size(); ++i) {
+      md += "| " + rec.labels[i] + " |";
+      for (std::size_t k = 0; k < rec.labels.size(); ++k) md += fmt::format(" {} |", rec.confusion(i, k));
+      md += "\n";
+    }
+  }
+  md += "\nWhy ours differ from the paper's: different people, sensors and exercises; UI-PRMD's "
+        "incorrect executions are deliberately subtle (reduced range, compensations), and every "
+        "number here comes from subjects the template never saw.\n";
+  s.markdown = md;
+  json confusion = json::array();
+  for (int i = 0; i < rec.confusion.rows(); ++i) {
+    json row = json::array();
+    for (int k = 0; k < rec.confusion.cols(); ++k) row.push_back(rec.confusion(i, k));
+    confusion.push_back(row);
+  }
+  s.json = json{{"movements", rows},
+                {"recognition", {{"labels", rec.labels}, {"confusion", confusion},
+                                 {"accuracy", rec.accuracy()}}}}
+               .dump();
+  return s;
+}
+
+// ---- 3. test time ---------------------------------------------------------------------
+
+SectionResult TestTime(Context& ctx) {
+  SectionResult s{"time", "3. Test time (paper Fig. 6b)"};
+  const auto movements = PaperMovements(ctx);
+  std::string md =
+      "Wall time of a full evaluation of one recording, single thread: read the file (UI-PRMD "
+      "positions + angles, forward kinematics), fit the skeleton (online LM-PSO), compute the "
+      "joint angles, DTW against the template, score and verdict. The template is built from "
+      "every subject but the first; the first subject's recordings are timed. Paper: 1.15 s for "
+      "a squat on an i7-7700 (its pipeline includes the 2D detector, which ours does not run "
+      "here: UI-PRMD gives 3D joints).\n\n"
+      "| movement | paper | recordings | frames (mean) | read (ms) | fit (ms) | evaluate (ms) | total (ms, median) |\n"
+      "|---|---|---|---|---|---|---|---|\n";
+  json rows = json::array();
+  for (std::size_t mi = 0; mi < movements.size(); ++mi) {
+    const std::string& m = movements[mi];
+    ctx.Say(static_cast<double>(mi) / movements.size(), "test time: " + m);
+    const auto all = ReadMovement(ctx.uiprmd(), m);
+    std::string first_subject = all.front().motion.metadata.subject;
+    for (const auto& r : all) first_subject = std::min(first_subject, r.motion.metadata.subject);
+    std::vector<const LabelledMotion*> training;
+    std::vector<fs::path> timed;
+    for (const auto& r : all) {
+      if (r.motion.metadata.subject == first_subject) timed.push_back(r.motion.metadata.source_file);
+      else training.push_back(&r);
+    }
+    const eval::MotionTemplate t = BuildFrom(training, SpecFor(ctx.options.actions_dir, m));
+    std::vector<double> read_ms, fit_ms, eval_ms, total_ms, frames;
+    for (const auto& path : timed) {
+      const auto t0 = Clock::now();
+      const Motion motion = io::ReadMotion(path);
+      const auto t1 = Clock::now();
+      const fit::FitResult fitted = fit::FitMotion(motion, PaperFitOptions());
+      const auto t2 = Clock::now();
+      const eval::Evaluation e = eval::Evaluate(t, fitted.fitted);
+      const auto t3 = Clock::now();
+      (void)e;
+      auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+      read_ms.push_back(ms(t0, t1));
+      fit_ms.push_back(ms(t1, t2));
+      eval_ms.push_back(ms(t2, t3));
+      total_ms.push_back(ms(t0, t3));
+      frames.push_back(motion.num_frames());
+    }
+    auto mean = [](const std::vector<double>& v) {
+      return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+    };
+    auto median = [](std::vector<double> v) {
+      if (v.empty()) return 0.0;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    md += fmt::format("| {} {} | {} | {} | {:.0f} | {:.2f} | {:.2f} | {:.3f} | {:.2f} |\n", m, MovementName(m),
+                      m == "m01" ? "1150 ms (squat)" : "-", timed.size(), mean(frames), mean(read_ms),
+                      mean(fit_ms), mean(eval_ms), median(total_ms));
+    rows.push_back({{"movement", m}, {"recordings", timed.size()}, {"mean_frames", mean(frames)},
+                    {"mean_read_ms", mean(read_ms)}, {"mean_fit_ms", mean(fit_ms)},
+                    {"mean_evaluate_ms", mean(eval_ms)}, {"median_total_ms", median(total_ms)}});
+  }
+  s.markdown = md;
+  s.json = json{{"movements", rows}, {"paper_squat_ms", 1150}}.dump();
+  return s;
+}
+
+// ---- 4. distance and angle ------------------------------------------------------------
+
+struct Condition {
+  double distance_m;
+  double angle_deg;
+};
+
+// Renders `motion` through the simulated depth camera, lifts the keypoints and returns the
+// lifted motion in the motion's world frame, plus the per-frame depth observations for E_d.
+struct SimulatedCapture {
+  Motion lifted;
+  std::vector<std::shared_ptr<depth::DepthImageObservation>> depth;
+};
+
+SimulatedCapture SimulateAndLift(const Motion& motion, const Condition& condition, std::uint64_t seed) {
+  depth::SimulatorOptions so;
+  so.distance_m = condition.distance_m;
+  so.angle_deg = condition.angle_deg;
+  so.seed = seed;
+  depth::DepthCameraSimulator simulator(motion, so);
+  const depth::CameraCalibration& calibration = simulator.calibration();
+  const depth::KeypointLifter lifter(depth::LiftOptions{},
+                                     depth::SurfaceToCentreOffsets(motion.layout()));
+  SimulatedCapture out{Motion(motion.layout_ptr(), motion.rate_hz()), {}};
+  out.lifted.metadata = motion.metadata;
+  const depth::RigidTransform world_T_camera = calibration.keypoint_camera_to_world();
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    auto image = std::make_shared<depth::DepthImage>();
+    depth::Keypoints2D keypoints;
+    simulator.RenderFrame(f, image.get(), &keypoints);
+    const depth::LiftedKeypoints lifted = lifter.Lift(*image, calibration.keypoint_camera(), keypoints);
+    Motion::Frame world(3, motion.num_joints());
+    for (int j = 0; j < motion.num_joints(); ++j)
+      world.col(j) = lifted.points.col(j).allFinite() ? world_T_camera * Eigen::Vector3d(lifted.points.col(j))
+                                                      : Eigen::Vector3d::Constant(std::nan(""));
+    out.lifted.AppendFrame(world, lifted.confidences, motion.time_s(f));
+    out.depth.push_back(std::make_shared<depth::DepthImageObservation>(
+        calibration.depth_camera, calibration.camera_to_world, image));
+  }
+  return out;
+}
+
+double Mpjpe(const Motion& estimate, const Motion& truth) {
+  double sum = 0.0;
+  int n = 0;
+  for (int f = 0; f < std::min(estimate.num_frames(), truth.num_frames()); ++f)
+    for (int j = 0; j < truth.num_joints(); ++j) {
+      if (estimate.is_missing(f, j) || truth.is_missing(f, j)) continue;
+      sum += (estimate.position(f, j) - truth.position(f, j)).norm();
+      ++n;
+    }
+  return n ? sum / n : std::nan("");
+}
+
+SectionResult DistanceAngle(Context& ctx) {
+  SectionResult s{"distance", "4. Distance and angle (paper Fig. 7)"};
+  const std::string movement = "m07";  // shoulder abduction: the paper's lateral raise
+  const auto all = ReadMovement(ctx.uiprmd(), movement);
+  std::set<std::string> subject_set;
+  for (const auto& r : all) subject_set.insert(r.motion.metadata.subject);
+  std::vector<std::string> subjects(subject_set.begin(), subject_set.end());
+  if (subjects.size() < 2) throw IoError("distance/angle experiment needs at least two subjects of m07");
+  // Two-fold split by subject: the first half trains the template (on the fitted clean
+  // Kinect recordings), the second half is rendered through the camera and judged.
+  const std::size_t half = subjects.size() / 2;
+  std::set<std::string> test_subjects(subjects.begin() + half, subjects.end());
+  if (ctx.options.reduced)
+    test_subjects = std::set<std::string>(subjects.begin() + half,
+                                          subjects.begin() + std::min(subjects.size(), half + 1));
+  const fit::FitOptions fit_options = PaperFitOptions();
+  std::vector<LabelledMotion> fitted_training;
+  std::vector<const LabelledMotion*> test;
+  for (const auto& r : all) {
+    const std::string& subject = r.motion.metadata.subject;
+    if (std::find(subjects.begin(), subjects.begin() + half, subject) != subjects.begin() + half)
+      fitted_training.push_back({fit::FitMotion(r.motion, fit_options).fitted, r.correct});
+    else if (test_subjects.count(subject))
+      test.push_back(&r);
+  }
+  std::vector<const LabelledMotion*> training;
+  for (const auto& r : fitted_training) training.push_back(&r);
+  const eval::MotionTemplate t = BuildFrom(training, SpecFor(ctx.options.actions_dir, movement));
+
+  std::vector<Condition> conditions;
+  const std::vector<double> distances = ctx.options.reduced ? std::vector<double>{2.0, 3.0}
+                                                            : std::vector<double>{1.5, 2.0, 2.5, 3.0, 3.5, 4.0};
+  const std::vector<double> angles = ctx.options.reduced ? std::vector<double>{0.0, 60.0}
+                                                         : std::vector<double>{0.0, 30.0, 60.0, 90.0};
+  for (double d : distances) conditions.push_back({d, 0.0});
+  for (double a : angles)
+    if (a != 0.0) conditions.push_back({3.0, a});
+
+  auto judge = [&](const Motion& m, bool correct) { return eval::Evaluate(t, m).standard == correct; };
+  int clean_hits = 0;
+  for (const auto* r : test) clean_hits += judge(fit::FitMotion(r->motion, fit_options).fitted, r->correct);
+  const double clean_accuracy = test.empty() ? 0.0 : static_cast<double>(clean_hits) / test.size();
+
+  json rows = json::array();
+  std::string table =
+      "| distance (m) | angle (deg) | verdict accuracy | decisions | MPJPE lifted (mm) | MPJPE lifted + fitted (mm) |\n"
+      "|---|---|---|---|---|---|\n";
+  std::map<double, double> by_distance, by_angle;
+  for (std::size_t ci = 0; ci < conditions.size(); ++ci) {
+    const Condition& c = conditions[ci];
+    ctx.Say(static_cast<double>(ci) / conditions.size(),
+            fmt::format("distance/angle: {} m, {} deg ({} recordings)", c.distance_m, c.angle_deg, test.size()));
+    int hits = 0;
+    double lifted_error = 0.0, fitted_error = 0.0;
+    int error_count = 0;
+    for (std::size_t k = 0; k < test.size(); ++k) {
+      const auto* r = test[k];
+      const SimulatedCapture capture = SimulateAndLift(r->motion, c, ctx.options.seed + 7919 * k + ci);
+      std::vector<const fit::DepthObservation*> depth;
+      for (const auto& d : capture.depth) depth.push_back(d.get());
+      const fit::FitResult fitted = fit::FitMotion(capture.lifted, fit_options, &depth);
+      hits += judge(fitted.fitted, r->correct);
+      const double el = Mpjpe(capture.lifted, r->motion), ef = Mpjpe(fitted.fitted, r->motion);
+      if (std::isfinite(el) && std::isfinite(ef)) {
+        lifted_error += el;
+        fitted_error += ef;
+        ++error_count;
+      }
+    }
+    const double accuracy = test.empty() ? 0.0 : static_cast<double>(hits) / test.size();
+    const double el = error_count ? 1000.0 * lifted_error / error_count : std::nan("");
+    const double ef = error_count ? 1000.0 * fitted_error / error_count : std::nan("");
+    table += fmt::format("| {:.1f} | {:.0f} | {} | {} | {:.1f} | {:.1f} |\n", c.distance_m, c.angle_deg,
+                         Pct(accuracy), test.size(), el, ef);
+    rows.push_back({{"distance_m", c.distance_m}, {"angle_deg", c.angle_deg}, {"accuracy", accuracy},
+                    {"hits", hits}, {"decisions", test.size()}, {"mpjpe_lifted_mm", el},
+                    {"mpjpe_fitted_mm", ef}});
+    if (c.angle_deg == 0.0) by_distance[c.distance_m] = accuracy;
+    if (c.distance_m == 3.0) by_angle[c.angle_deg] = accuracy;
+  }
+  auto plot = [&](const std::map<double, double>& values, const std::string& x_label, const std::string& name,
+                  const std::string& title) {
+    PlotSeries ours{"ours (simulated Kinect v1)", {}, {}};
+    for (const auto& [x, y] : values) {
+      ours.x.push_back(x);
+      ours.y.push_back(100.0 * y);
+    }
+    PlotSeries clean{"ours, no camera (fitted Kinect joints)", ours.x,
+                     std::vector<double>(ours.x.size(), 100.0 * clean_accuracy)};
+    clean.dashed = true;
+    LinePlotOptions po;
+    po.title = title;
+    po.x_label = x_label;
+    po.y_label = "verdict accuracy (%)";
+    po.y_min = 0.0;
+    po.y_max = 100.0;
+    s.plots.emplace_back(name, RenderLinePlotSvg({ours, clean}, po));
+  };
+  plot(by_distance, "distance (m), angle 0 deg", "fig7_distance.svg", "Verdict accuracy vs distance");
+  plot(by_angle, "viewing angle (deg), distance 3 m", "fig7_angle.svg", "Verdict accuracy vs angle");
+  s.markdown = fmt::format(
+      "Protocol: UI-PRMD m07 (standing shoulder abduction, the paper's lateral raise; the paper used "
+      "shoulder press, which has no public recordings). Subjects split in two by id: the template is "
+      "built from the first half's recordings (skeleton-fitted Kinect joints); the second half's {} "
+      "recordings (correct and incorrect) are rendered through the camera simulator "
+      "(`kinemo simulate`: capsule body, Kinect v1 structured-light noise after Khoshelham & "
+      "Elberink 2012, quantisation, edge dropouts, self-occlusion, detector-like 2D keypoints), "
+      "lifted to 3D, fitted (LM-PSO with the depth term E_d) and judged. Without the camera the same "
+      "test recordings score {}. The simulator is ours, so this measures robustness to our camera "
+      "model, not to a real sensor.\n\n{}\n![accuracy vs distance](plots/fig7_distance.svg)\n"
+      "![accuracy vs angle](plots/fig7_angle.svg)\n\nPaper: accuracy rises then falls with distance, "
+      "best at 3 m (99.35%), and falls with angle (96.87% at 30 deg).\n",
+      test.size(), Pct(clean_accuracy), table);
+  s.json = json{{"movement", movement}, {"clean_accuracy", clean_accuracy}, {"conditions", rows}}.dump();
+  return s;
+}
+
+// ---- 5. ablation ----------------------------------------------------------------------
+
+struct FitVariant {
+  const char* name;
+  const char* paper;  // Table 1 on Human3.6M
+  std::function<Motion(const Motion&)> preprocess;
+};
+
+std::function<Motion(const Motion&)> FitWith(fit::FitOptions options) {
+  return [options](const Motion& m) { return fit::FitMotion(m, options).fitted; };
+}
+
+SectionResult Ablation(Context& ctx) {
+  SectionResult s{"ablation", "5. Ablation (paper Table 1)"};
+  const auto movements = PaperMovements(ctx);
+  fit::FitOptions lm_only;
+  lm_only.cold_start = fit::ColdStartStrategy::kZeroPose;
+  fit::FitOptions pso_only = PaperFitOptions();
+  pso_only.cold_start = fit::ColdStartStrategy::kPsoRootRotation;
+  const std::vector<FitVariant> variants = {
+      {"DTW on raw joints", "74.25%", {}},
+      {"LM-DTW (LM from the rest pose)", "89.02%", FitWith(lm_only)},
+      {"PSO-DTW (PSO over the root rotation, then LM)", "92.15%", FitWith(pso_only)},
+      {"LM-PSO-DTW (the paper's LM-PSO)", "98.39%", FitWith(PaperFitOptions())},
+  };
+  std::string md =
+      "The paper's ablation used Human3.6M, which is not available here; ours runs the same "
+      "evaluation (section 2 protocol, leave-one-subject-out, cross-subject threshold) on UI-PRMD "
+      "Kinect joints passed through each fitting variant first. A pure global stage without LM is "
+      "not offered by our fitter (it never reaches millimetre accuracy), so the PSO row is PSO over "
+      "the root rotation followed by LM.\n\n| variant | paper (Human3.6M) | verdict accuracy | balanced | recognition |\n|---|---|---|---|---|\n";
+  json rows = json::array();
+  for (std::size_t vi = 0; vi < variants.size(); ++vi) {
+    const auto& v = variants[vi];
+    ctx.Say(static_cast<double>(vi) / variants.size(), std::string("ablation: ") + v.name);
+    const auto r = RunEval(ctx, movements, v.preprocess, {}, false, false, true);
+    eval::BinaryCounts total;
+    for (const auto& m : r.movements) {
+      total.true_positive += m.cross_subject.true_positive;
+      total.false_negative += m.cross_subject.false_negative;
+      total.true_negative += m.cross_subject.true_negative;
+      total.false_positive += m.cross_subject.false_positive;
+    }
+    md += fmt::format("| {} | {} | {} | {} | {} |\n", v.name, v.paper, Pct(total.accuracy()),
+                      Pct(total.balanced_accuracy()), Pct(r.recognition.accuracy()));
+    rows.push_back({{"variant", v.name}, {"paper", v.paper}, {"verdict", CountsJson(total)},
+                    {"recognition_accuracy", r.recognition.accuracy()}});
+  }
+  s.markdown = md;
+  s.json = json{{"movements", movements}, {"variants", rows}}.dump();
+  return s;
+}
+
+// ---- 6. beyond the paper --------------------------------------------------------------
+
+SectionResult Beyond(Context& ctx) {
+  SectionResult s{"beyond", "6. Beyond the paper"};
+  const auto movements = PaperMovements(ctx);
+  struct Variant {
+    std::string group, name;
+    std::function<void(eval::ActionSpec*)> adjust;
+    bool generic = false;
+  };
+  auto set_template = [](eval::TemplateMethod m) {
+    return [m](eval::ActionSpec* spec) { spec->template_build.method = m; };
+  };
+  auto set_filter = [](signal::FilterOptions f) {
+    return [f](eval::ActionSpec* spec) { spec->filter = f; };
+  };
+  signal::FilterOptions butterworth;  // the spec default (Butterworth 3 Hz, order 2)
+  butterworth.kind = signal::FilterKind::kButterworth;
+  butterworth.butterworth.cutoff_hz = 3.0;
+  signal::FilterOptions window;  // the paper's sliding window (METHOD.md step 5)
+  window.kind = signal::FilterKind::kMovingAverage;
+  window.window.window_frames = 5;
+  signal::FilterOptions one_euro;
+  one_euro.kind = signal::FilterKind::kOneEuro;
+  const std::vector<Variant> variants = {
+      {"template", "DBA (Petitjean et al. 2011)", set_template(eval::TemplateMethod::kDba)},
+      {"template", "paper's 0.8/0.2 blend", set_template(eval::TemplateMethod::kBlend)},
+      {"spec", "hand-written action specs", {}},
+      {"spec", "generic spec (learned from training subjects)", {}, true},
+      {"filter", "Butterworth 3 Hz, zero phase", set_filter(butterworth)},
+      {"filter", "sliding window (moving average, 5 frames)", set_filter(window)},
+      {"filter", "One Euro (causal)", set_filter(one_euro)},
+  };
+  std::string md =
+      "Each row reruns the section 2 protocol (leave-one-subject-out, cross-subject threshold) on "
+      "the same movements with one thing changed.\n\n";
+  std::string group;
+  json rows = json::array();
+  for (std::size_t vi = 0; vi < variants.size(); ++vi) {
+    const auto& v = variants[vi];
+    ctx.Say(static_cast<double>(vi) / variants.size(), "beyond: " + v.name);
+    if (v.group != group) {
+      group = v.group;
+      md += fmt::format("\n| {} | verdict accuracy | balanced |\n|---|---|---|\n", group);
+    }
+    const auto r = RunEval(ctx, movements, {}, v.adjust, v.generic, false, false);
+    eval::BinaryCounts total;
+    for (const auto& m : r.movements) {
+      total.true_positive += m.cross_subject.true_positive;
+      total.false_negative += m.cross_subject.false_negative;
+      total.true_negative += m.cross_subject.true_negative;
+      total.false_positive += m.cross_subject.false_positive;
+    }
+    md += fmt::format("| {} | {} | {} |\n", v.name, Pct(total.accuracy()), Pct(total.balanced_accuracy()));
+    rows.push_back({{"group", v.group}, {"variant", v.name}, {"verdict", CountsJson(total)}});
+  }
+  s.markdown = md;
+  s.json = json{{"movements", movements}, {"variants", rows}}.dump();
+  return s;
+}
+
+}  // namespace
+
+bool PaperExperimentOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = what;
+    return false;
+  };
+  if (data_dir.empty()) return fail("data_dir is required (e.g. ../shared/data)");
+  if (optimizer_seeds < 1) return fail("optimizer_seeds must be >= 1");
+  if (reduced_subjects < 2) return fail("reduced_subjects must be >= 2");
+  for (const auto& id : sections)
+    if (std::find(kSectionIds.begin(), kSectionIds.end(), id) == kSectionIds.end())
+      return fail(fmt::format("unknown section '{}' (known: {})", id, fmt::join(kSectionIds, ", ")));
+  return true;
+}
+
+PaperExperimentResult RunPaperExperiments(const PaperExperimentOptions& options, const PaperProgress& progress) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("experiment paper: " + error);
+  if (!fs::is_directory(options.data_dir))
+    throw IoError(fmt::format("experiment paper: data folder {} does not exist", options.data_dir.string()));
+  // Relative cost of each section (measured on this machine), for the progress bar.
+  const std::vector<std::pair<std::string, std::function<SectionResult(Context&)>>> all = {
+      {"optimizers", Optimizers}, {"accuracy", Accuracy},  {"time", TestTime},
+      {"distance", DistanceAngle}, {"ablation", Ablation}, {"beyond", Beyond}};
+  const std::map<std::string, double> cost = {{"optimizers", 1}, {"accuracy", 2}, {"time", 1},
+                                              {"distance", 4},   {"ablation", 4}, {"beyond", 5}};
+  std::vector<std::pair<std::string, std::function<SectionResult(Context&)>>> selected;
+  double total_cost = 0.0;
+  for (const auto& entry : all)
+    if (options.sections.empty() ||
+        std::find(options.sections.begin(), options.sections.end(), entry.first) != options.sections.end()) {
+      selected.push_back(entry);
+      total_cost += cost.at(entry.first);
+    }
+  PaperExperimentResult result;
+  const auto start = Clock::now();
+  Context ctx{options, progress};
+  for (const auto& [id, run] : selected) {
+    ctx.share = cost.at(id) / total_cost;
+    const auto t0 = Clock::now();
+    SectionResult section = run(ctx);
+    section.seconds = SecondsSince(t0);
+    result.sections.push_back(std::move(section));
+    ctx.done += ctx.share;
+  }
+  if (progress) progress(1.0, "done");
+  result.total_seconds = SecondsSince(start);
+  return result;
+}
+
+std::string PaperResultsMarkdown(const PaperExperimentResult& result) {
+  std::string md =
+      "# kinemo: the paper's experiments, reproduced\n\n"
+      "Generated by `" + result.command + "` (every number below comes out of that run; "
+      "rerun it to check). Paper: Zhang & Qiu 2024 (`../shared/paper/METHOD.md`, section 3). "
+      "Data: `../shared/data` (UI-PRMD Kinect, see its README).\n\n";
+  md += fmt::format("Total time: {:.0f} s.\n\n", result.total_seconds);
+  for (const auto& s : result.sections)
+    md += fmt::format("## {}\n\n{}\n_Section time: {:.1f} s._\n\n", s.title, s.markdown, s.seconds);
+  return md;
+}
+
+std::string PaperResultsJson(const PaperExperimentResult& result) {
+  json j;
+  j["command"] = result.command;
+  j["total_seconds"] = result.total_seconds;
+  j["sections"] = json::object();
+  for (const auto& s : result.sections) {
+    json section = json::parse(s.json);
+    section["title"] = s.title;
+    section["seconds"] = s.seconds;
+    j["sections"][s.id] = section;
+  }
+  return j.dump(2);
+}
+
+std::string PaperReportHtml(const PaperExperimentResult& result) {
+  // Markdown tables and paragraphs rendered to minimal HTML; plot links replaced by the
+  // inline SVG, so the file stands alone.
+  std::map<std::string, std::string> svg_by_name;
+  for (const auto& s : result.sections)
+    for (const auto& [name, svg] : s.plots) svg_by_name["plots/" + name] = svg;
+  const std::string md = PaperResultsMarkdown(result);
+  std::string html =
+      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>kinemo: the paper's experiments</title>"
+      "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+      "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px}"
+      "th{background:#eee}svg{max-width:100%;height:auto}</style></head><body>\n";
+  bool in_table = false;
+  for (auto line : io::SplitLines(md)) {
+    std::string l(line);
+    const bool table_row = !l.empty() && l.front() == '|';
+    if (in_table && !table_row) {
+      html += "</table>\n";
+      in_table = false;
+    }
+    if (table_row) {
+      if (l.find("|---") == 0) continue;
+      auto cells = io::SplitFields(l.substr(1, l.size() - 2), "|", false);
+      const char* tag = in_table ? "td" : "th";
+      if (!in_table) html += "<table>";
+      in_table = true;
+      html += "<tr>";
+      for (auto c : cells) html += fmt::format("<{0}>{1}</{0}>", tag, EscapeXml(std::string(io::Trim(c))));
+      html += "</tr>\n";
+    } else if (l.rfind("# ", 0) == 0) {
+      html += "<h1>" + EscapeXml(l.substr(2)) + "</h1>\n";
+    } else if (l.rfind("## ", 0) == 0) {
+      html += "<h2>" + EscapeXml(l.substr(3)) + "</h2>\n";
+    } else if (l.rfind("![", 0) == 0) {
+      const auto open = l.find('('), close = l.rfind(')');
+      const std::string target = open != std::string::npos ? l.substr(open + 1, close - open - 1) : "";
+      if (auto it = svg_by_name.find(target); it != svg_by_name.end()) {
+        const auto at = it->second.find("<svg");
+        html += "<div>" + (at == std::string::npos ? it->second : it->second.substr(at)) + "</div>\n";
+      }
+    } else if (!l.empty()) {
+      html += "<p>" + EscapeXml(l) + "</p>\n";
+    }
+  }
+  if (in_table) html += "</table>\n";
+  // Plots not referenced in the text (e.g. the optimiser curves) go at the end of the page.
+  html += "<h2>Plots</h2>\n";
+  for (const auto& s : result.sections)
+    for (const auto& [name, svg] : s.plots) {
+      if (md.find("plots/" + name + ")") != std::string::npos) continue;
+      const auto at = svg.find("<svg");
+      html += "<div>" + (at == std::string::npos ? svg : svg.substr(at)) + "</div>\n";
+    }
+  html += "</body></html>\n";
+  return html;
+}
+
+void WritePaperReport(const PaperExperimentResult& result, const fs::path& out_dir) {
+  std::error_code ec;
+  fs::create_directories(out_dir / "plots", ec);
+  if (ec) throw IoError(fmt::format("cannot create {}: {}", (out_dir / "plots").string(), ec.message()));
+  for (const auto& s : result.sections)
+    for (const auto& [name, svg] : s.plots) io::WriteFileBytes(out_dir / "plots" / name, svg);
+  io::WriteFileBytes(out_dir / "RESULTS.md", PaperResultsMarkdown(result));
+  io::WriteFileBytes(out_dir / "report.html", PaperReportHtml(result));
+  io::WriteFileBytes(out_dir / "results.json", PaperResultsJson(result));
+}
+
+}  // namespace kinemo::experiment
