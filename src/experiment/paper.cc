@@ -563,6 +563,9 @@ SectionResult Ablation(Context& ctx) {
       {"PSO-DTW (PSO over the root rotation, then LM)", "92.15%", FitWith(pso_only)},
       {"LM-PSO-DTW (the paper's LM-PSO)", "98.39%", FitWith(PaperFitOptions())},
   };
+  // Reduced runs (tests) keep the two ends of the table.
+  std::vector<FitVariant> run_variants = variants;
+  if (ctx.options.reduced) run_variants = {variants.front(), variants.back()};
   std::string md =
       "The paper's ablation used Human3.6M, which is not available here; ours runs the same "
       "evaluation (section 2 protocol, leave-one-subject-out, cross-subject threshold) on UI-PRMD "
@@ -570,9 +573,9 @@ SectionResult Ablation(Context& ctx) {
       "not offered by our fitter (it never reaches millimetre accuracy), so the PSO row is PSO over "
       "the root rotation followed by LM.\n\n| variant | paper (Human3.6M) | verdict accuracy | balanced | recognition |\n|---|---|---|---|---|\n";
   json rows = json::array();
-  for (std::size_t vi = 0; vi < variants.size(); ++vi) {
-    const auto& v = variants[vi];
-    ctx.Say(static_cast<double>(vi) / variants.size(), std::string("ablation: ") + v.name);
+  for (std::size_t vi = 0; vi < run_variants.size(); ++vi) {
+    const auto& v = run_variants[vi];
+    ctx.Say(static_cast<double>(vi) / run_variants.size(), std::string("ablation: ") + v.name);
     const auto r = RunEval(ctx, movements, v.preprocess, {}, false, false, true);
     eval::BinaryCounts total;
     for (const auto& m : r.movements) {
@@ -624,14 +627,16 @@ SectionResult Beyond(Context& ctx) {
       {"filter", "sliding window (moving average, 5 frames)", set_filter(window)},
       {"filter", "One Euro (causal)", set_filter(one_euro)},
   };
+  std::vector<Variant> run_variants = variants;
+  if (ctx.options.reduced) run_variants.resize(3);  // tests: the template comparison and one spec row
   std::string md =
       "Each row reruns the section 2 protocol (leave-one-subject-out, cross-subject threshold) on "
       "the same movements with one thing changed.\n\n";
   std::string group;
   json rows = json::array();
-  for (std::size_t vi = 0; vi < variants.size(); ++vi) {
-    const auto& v = variants[vi];
-    ctx.Say(static_cast<double>(vi) / variants.size(), "beyond: " + v.name);
+  for (std::size_t vi = 0; vi < run_variants.size(); ++vi) {
+    const auto& v = run_variants[vi];
+    ctx.Say(static_cast<double>(vi) / run_variants.size(), "beyond: " + v.name);
     if (v.group != group) {
       group = v.group;
       md += fmt::format("\n| {} | verdict accuracy | balanced |\n|---|---|---|\n", group);
@@ -661,7 +666,6 @@ bool PaperExperimentOptions::IsValid(std::string* error) const {
   };
   if (data_dir.empty()) return fail("data_dir is required (e.g. ../shared/data)");
   if (optimizer_seeds < 1) return fail("optimizer_seeds must be >= 1");
-  if (reduced_subjects < 2) return fail("reduced_subjects must be >= 2");
   for (const auto& id : sections)
     if (std::find(kSectionIds.begin(), kSectionIds.end(), id) == kSectionIds.end())
       return fail(fmt::format("unknown section '{}' (known: {})", id, fmt::join(kSectionIds, ", ")));

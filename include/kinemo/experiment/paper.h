@@ -26,10 +26,9 @@ struct PaperExperimentOptions {
   std::filesystem::path data_dir;
   // Action specs (actions/*.json of the repository).
   std::filesystem::path actions_dir = "actions";
-  // Reduced run for tests: few optimiser seeds and dimensions, only the first
-  // `reduced_subjects` subjects' recordings for the simulator, fewer conditions.
+  // Reduced run for tests: 3 optimiser seeds in 10 dimensions, one test subject and three
+  // conditions for the simulator, the first and last ablation rows, three comparison rows.
   bool reduced = false;
-  int reduced_subjects = 3;
   // Seeds of the optimiser comparison (the paper's figure is over unstated runs; 30 is the
   // usual count in the benchmark literature, e.g. CEC 2005).
   int optimizer_seeds = 30;
