@@ -8,7 +8,10 @@ shopt -s nullglob
 sources=(fuzz/*_fuzzer.cc)
 [ ${#sources[@]} -gt 0 ] || { echo "no fuzzers"; exit 0; }
 cmake --preset fuzz >/dev/null
-cmake --build --preset fuzz -j "$(nproc 2>/dev/null || echo 2)"
+targets=()
+for source in "${sources[@]}"; do targets+=("$(basename "$source" .cc)"); done
+# Only the fuzzers and what they link (kinemo::io, kinemo::core), not every module.
+cmake --build --preset fuzz -j "$(nproc 2>/dev/null || echo 2)" --target "${targets[@]}"
 for source in "${sources[@]}"; do
   name="$(basename "$source" .cc)"
   corpus="build/fuzz/corpus/$name"
