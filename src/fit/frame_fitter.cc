@@ -15,6 +15,7 @@
 
 #include "kinemo/core/error.h"
 #include "kinemo/fit/fitter.h"
+#include "kinemo/optim/pso.h"
 
 namespace kinemo::fit {
 namespace {
@@ -70,16 +71,21 @@ std::string_view ToString(ColdStartStrategy strategy) {
     case ColdStartStrategy::kZeroPose: return "zero_pose";
     case ColdStartStrategy::kYawStarts: return "yaw_starts";
     case ColdStartStrategy::kTorsoAlignment: return "torso_alignment";
+    case ColdStartStrategy::kLmPso: return "lm_pso";
+    case ColdStartStrategy::kPsoRootRotation: return "pso_root_rotation";
   }
   return "?";
 }
 
 ColdStartStrategy ColdStartStrategyFromString(std::string_view name) {
   for (auto s : {ColdStartStrategy::kZeroPose, ColdStartStrategy::kYawStarts,
-                 ColdStartStrategy::kTorsoAlignment})
+                 ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kLmPso,
+                 ColdStartStrategy::kPsoRootRotation})
     if (ToString(s) == name) return s;
   throw InvalidArgument(fmt::format(
-      "unknown cold-start strategy '{}' (known: zero_pose, yaw_starts, torso_alignment)", name));
+      "unknown cold-start strategy '{}' (known: zero_pose, yaw_starts, torso_alignment, lm_pso, "
+      "pso_root_rotation)",
+      name));
 }
 
 std::string_view ToString(FitMode mode) { return mode == FitMode::kOnline ? "online" : "batch"; }
@@ -136,6 +142,9 @@ bool FitOptions::IsValid(std::string* error) const {
                             max_cold_start_iterations));
   if (!non_negative(function_tolerance))
     return fail(fmt::format("function_tolerance must be >= 0, got {}", function_tolerance));
+  if (!non_negative(cold_start_function_tolerance))
+    return fail(fmt::format("cold_start_function_tolerance must be >= 0, got {}",
+                            cold_start_function_tolerance));
   if (!non_negative(parameter_tolerance))
     return fail(fmt::format("parameter_tolerance must be >= 0, got {}", parameter_tolerance));
   if (!positive(initial_damping))
@@ -149,6 +158,12 @@ bool FitOptions::IsValid(std::string* error) const {
     return fail(fmt::format("tracking_loss_rms_m must be > 0, got {}", tracking_loss_rms_m));
   if (yaw_starts < 1 || yaw_starts > 360)
     return fail(fmt::format("yaw_starts must be in [1, 360], got {}", yaw_starts));
+  if (pso_swarm_size < 2 || pso_generations < 1 || lm_pso_rounds < 1)
+    return fail(fmt::format("pso_swarm_size must be >= 2, pso_generations and lm_pso_rounds >= 1 "
+                            "(got {}, {}, {})",
+                            pso_swarm_size, pso_generations, lm_pso_rounds));
+  if (!positive(pso_translation_range_m))
+    return fail(fmt::format("pso_translation_range_m must be > 0, got {}", pso_translation_range_m));
   if (batch_sweeps < 0 || batch_sweeps > 1000)
     return fail(fmt::format("batch_sweeps must be in [0, 1000], got {}", batch_sweeps));
   std::string model_error;
@@ -369,6 +384,9 @@ struct FrameFitter::Impl {
   // LM from `start`; result in `pose` / fk[current]. Adds to s->iterations.
   void Solve(const Pose& start, const FrameObservation& obs, const Pose* target,
              double smooth_scale, int max_iterations, FrameFitSummary* s) {
+    const double function_tolerance = max_iterations == options.max_cold_start_iterations
+                                          ? options.cold_start_function_tolerance
+                                          : options.function_tolerance;
     pose = start;
     ForwardKinematics(*model, pose, &fk[current]);
     double cost = Energy(pose, fk[current], obs, target, smooth_scale);
@@ -427,7 +445,7 @@ struct FrameFitter::Impl {
         cost = trial_cost;
         mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * gain - 1.0, 3));
         nu = 2.0;
-        if (decrease <= options.function_tolerance * cost) {
+        if (decrease <= function_tolerance * cost) {
           s->termination = TerminationType::kFunctionTolerance;
           s->message = "energy decrease below function_tolerance";
           break;
@@ -506,6 +524,78 @@ struct FrameFitter::Impl {
     }
   }
 
+  // Pose from a PSO vector: translation, root rotation vector, angles.
+  void PoseFromVector(const Eigen::VectorXd& v, Pose* out) const {
+    out->root_translation = v.head<3>();
+    const Eigen::Vector3d w = v.segment<3>(3);
+    const double angle = w.norm();
+    out->root_rotation = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix()
+                                   : Eigen::Matrix3d::Identity();
+    out->angles = v.tail(model->num_angles());
+  }
+  Eigen::VectorXd VectorFromPose(const Pose& p) const {
+    Eigen::VectorXd v(n);
+    v.head<3>() = p.root_translation;
+    v.segment<3>(3) = RotationLog(p.root_rotation);
+    v.tail(model->num_angles()) = p.angles;
+    return v;
+  }
+
+  // METHOD.md step 3: PSO (paper eqs. 5-6, optim::MinimizePso) over `active` variables,
+  // its best refined by LM, repeated `rounds` times with the result seeding the swarm.
+  void PsoThenLm(const FrameObservation& obs, bool all_variables, FrameFitSummary* s, Pose* best,
+                 FrameFitSummary* best_summary, bool* have_best) {
+    optim::SearchSpace space;
+    space.lower.resize(n);
+    space.upper.resize(n);
+    const Eigen::Vector3d centre = StartTranslation(obs);
+    for (int d = 0; d < 3; ++d) {
+      space.lower[d] = centre[d] - options.pso_translation_range_m;
+      space.upper[d] = centre[d] + options.pso_translation_range_m;
+    }
+    for (int d = 3; d < 6; ++d) {
+      space.lower[d] = -kPi;
+      space.upper[d] = kPi;
+    }
+    for (int k = 0; k < model->num_angles(); ++k) {
+      const AngleDof& dof = model->angle(k);
+      space.lower[6 + k] = dof.has_limit ? dof.lower_rad : -kPi;
+      space.upper[6 + k] = dof.has_limit ? dof.upper_rad : kPi;
+    }
+    if (!all_variables) space.active_variables = {3, 4, 5};
+    optim::PsoOptions pso;
+    pso.swarm_size = options.pso_swarm_size;
+    pso.stopping.max_generations = options.pso_generations;
+    Pose start = model->RestPose();
+    start.root_translation = centre;
+    Eigen::VectorXd x = VectorFromPose(start);
+    FkResult& work = fk[1 - current];
+    Pose candidate = model->RestPose();
+    auto objective = [&](const Eigen::VectorXd& v) {
+      PoseFromVector(v, &candidate);
+      ForwardKinematics(*model, candidate, &work);
+      return Energy(candidate, work, obs, nullptr, 0.0);
+    };
+    for (int round = 0; round < options.lm_pso_rounds; ++round) {
+      pso.seed = 1 + round;
+      optim::MinimizePso(objective, space, pso, &x);
+      PoseFromVector(x, &candidate);
+      FrameFitSummary run;
+      Solve(candidate, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
+      s->iterations += run.iterations;
+      Residuals(fk[current], obs, &run);
+      if (!*have_best || run.final_cost < best_summary->final_cost) {
+        *best = pose;
+        *best_summary = run;
+        *have_best = true;
+      }
+      x = VectorFromPose(pose);
+      // Keep the seed inside the box (the LM result may leave an anatomical range).
+      x = x.cwiseMax(space.lower).cwiseMin(space.upper);
+      if (!all_variables) break;  // one round: LM already refined everything else
+    }
+  }
+
   void ColdStart(const FrameObservation& obs, FrameFitSummary* s) {
     Pose best = pose;
     FrameFitSummary best_summary;
@@ -548,6 +638,12 @@ struct FrameFitter::Impl {
         if (!(best_summary.median_residual_m <= options.tracking_loss_rms_m)) yaw_starts();
         break;
       }
+      case ColdStartStrategy::kLmPso:
+        PsoThenLm(obs, true, s, &best, &best_summary, &have_best);
+        break;
+      case ColdStartStrategy::kPsoRootRotation:
+        PsoThenLm(obs, false, s, &best, &best_summary, &have_best);
+        break;
     }
     pose = best;
     ForwardKinematics(*model, pose, &fk[current]);

@@ -76,7 +76,8 @@ TEST(FrameFitter, ColdStartFindsTheBodyAtEveryYaw) {
   auto model = testing::AdultCoreModel();
   std::mt19937_64 rng(13);
   for (ColdStartStrategy strategy :
-       {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kYawStarts}) {
+       {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kYawStarts,
+        ColdStartStrategy::kPsoRootRotation}) {
     int success = 0, total = 0;
     for (int yaw_deg = 0; yaw_deg < 360; yaw_deg += 20) {
       const Pose truth = testing::PlausiblePose(*model, 0.5, yaw_deg * kDeg, &rng);
@@ -90,6 +91,20 @@ TEST(FrameFitter, ColdStartFindsTheBodyAtEveryYaw) {
     }
     EXPECT_EQ(success, total) << ToString(strategy);
   }
+}
+
+TEST(FrameFitter, PapersLmPsoRunsAndImprovesOnItsStart) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(23);
+  const Pose truth = testing::PlausiblePose(*model, 0.5, 2.0, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  FitOptions options;
+  options.cold_start = ColdStartStrategy::kLmPso;
+  FrameFitter fitter(model, options);
+  const auto& s = fitter.ColdStart({&clean, nullptr, nullptr});
+  ASSERT_TRUE(s.fitted()) << s.message;
+  EXPECT_TRUE(s.cold_start);
+  EXPECT_LT(s.final_cost, s.initial_cost);
 }
 
 TEST(FrameFitter, OutlierJointsAreDownWeightedByTheRobustLoss) {

@@ -48,6 +48,13 @@ enum class ColdStartStrategy {
   // children and grandchildren) to the observed one, then LM; yaw starts as a fallback
   // when the result's residual says tracking is still lost. The default.
   kTorsoAlignment,
+  // The paper's LM-PSO (METHOD.md step 3, Fig. 1): PSO over all variables (translation
+  // within +-pso_translation_range_m of the observed root, root rotation vector, angles
+  // within their anatomical ranges), its global best refined by LM, the result seeding
+  // the next round's swarm; lm_pso_rounds rounds.
+  kLmPso,
+  // PSO over the root rotation only (the other angles at rest), then LM.
+  kPsoRootRotation,
 };
 std::string_view ToString(ColdStartStrategy strategy);
 ColdStartStrategy ColdStartStrategyFromString(std::string_view name);  // throws InvalidArgument
@@ -99,9 +106,13 @@ struct FitOptions {
   // LM iterations for a warm-started frame and for each cold-start run.
   int max_iterations = 10;
   int max_cold_start_iterations = 50;
-  // Stop when an accepted step lowers the energy by less than this fraction (Ceres'
-  // function_tolerance default 1e-6 is needlessly tight for 1 mm observations).
-  double function_tolerance = 1e-5;
+  // Warm-started frames stop when an accepted step lowers the energy by less than this
+  // fraction. 1e-2: in the sweep of docs/results/fit.md (section 2) 1e-2, 1e-3 and 1e-5
+  // give the same MPJPE (within 0.1 mm) and 1e-2 needs half the iterations.
+  double function_tolerance = 1e-2;
+  // The same for cold-start runs, which start far from the minimum (Ceres' default 1e-6
+  // order of magnitude).
+  double cold_start_function_tolerance = 1e-5;
   // Stop when the largest step component is below this (rad or m): 1e-5 rad moves a 0.5 m
   // bone by 5 um.
   double parameter_tolerance = 1e-5;
@@ -121,6 +132,12 @@ struct FitOptions {
   ColdStartStrategy cold_start = ColdStartStrategy::kTorsoAlignment;
   // Root-yaw starts for kYawStarts (and the kTorsoAlignment fallback): 8 = every 45 deg.
   int yaw_starts = 8;
+  // PSO budget of kLmPso / kPsoRootRotation per round (optim::PsoOptions for the rest:
+  // Clerc-Kennedy constriction coefficients, seed fixed so runs are reproducible).
+  int pso_swarm_size = 30;
+  int pso_generations = 40;
+  int lm_pso_rounds = 2;
+  double pso_translation_range_m = 0.3;
 
   // ---- Whole recording (FitMotion) ----
   FitMode mode = FitMode::kOnline;

@@ -1,0 +1,397 @@
+// kinemo experiment fit --data DIR [--out DIR]: the skeleton-fit validation (issue
+// "Skeleton fitting", Validation). Writes docs/results/fit.md (or --results FILE) and an
+// SVG of a raw vs fitted frame. The protocol is in kinemo/fit/validation.h and in the
+// generated report itself.
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "command.h"
+#include "kinemo/core/error.h"
+#include "kinemo/fit/fitter.h"
+#include "kinemo/fit/validation.h"
+
+namespace kinemo::cli {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+// CMU mocap is 120 Hz; Kinect-like trackers give 30 Hz: every 4th frame.
+constexpr int kCmuDecimation = 4;
+// A cold start found the right minimum when its mean joint error to the truth is at most
+// this much above that of the online tracking fit of the same frame (which started from
+// the previous frame's pose): a wrong minimum (turned body, crossed limbs) is > 100 mm off.
+constexpr double kColdStartMarginM = 0.02;
+
+struct ExperimentArgs {
+  std::string data = "../shared/data";
+  std::string out = "out/experiment-fit";
+  std::string results = "docs/results/fit.md";
+  int uiprmd_files = 40;
+  int cold_start_frames = 12;
+};
+
+struct Quality {
+  double mpjpe_m = 0, cv = 0, jitter = 0, median_frame_us = 0, mean_iterations = 0;
+  int cold_starts = 0;
+};
+
+Quality Evaluate(const fit::FitResult& r, const Motion* truth, const Motion& raw) {
+  Quality q;
+  if (truth) q.mpjpe_m = fit::MeanJointError(r.fitted, *truth);
+  q.cv = fit::MeanBoneLengthCv(r.fitted);
+  q.jitter = fit::MeanJointAcceleration(r.fitted);
+  std::vector<double> t;
+  double it = 0;
+  for (const auto& f : r.frames) {
+    t.push_back(f.time_s);
+    it += f.iterations;
+  }
+  std::sort(t.begin(), t.end());
+  q.median_frame_us = t.empty() ? 0 : t[t.size() / 2] * 1e6;
+  q.mean_iterations = r.frames.empty() ? 0 : it / r.frames.size();
+  q.cold_starts = r.cold_starts;
+  (void)raw;
+  return q;
+}
+
+Motion Decimate(const Motion& m, int step) {
+  Motion out(m.layout_ptr(), m.rate_hz() / step);
+  out.metadata = m.metadata;
+  for (int f = 0; f < m.num_frames(); f += step)
+    out.AppendFrame(m.frame(f), m.frame_confidences(f), m.time_s(f));
+  return out;
+}
+
+// Rotates a motion about the vertical axis through the first frame's pelvis.
+Motion Yawed(const Motion& m, double yaw) {
+  const Eigen::Matrix3d r = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  Eigen::Vector3d c = m.position(0, m.layout().root());
+  c.y() = 0;
+  Motion out(m.layout_ptr(), m.rate_hz());
+  for (int f = 0; f < m.num_frames(); ++f) {
+    Motion::Frame p = m.frame(f);
+    for (int j = 0; j < p.cols(); ++j)
+      if (p.col(j).allFinite()) p.col(j) = r * (p.col(j) - c) + c;
+    out.AppendFrame(p, m.frame_confidences(f), m.time_s(f));
+  }
+  return out;
+}
+
+std::string Svg(const Motion& raw, const Motion& fitted, int frame, const std::string& title) {
+  const auto& layout = raw.layout();
+  double minx = 1e9, maxx = -1e9, miny = 1e9, maxy = -1e9;
+  for (const Motion* m : {&raw, &fitted})
+    for (int j = 0; j < layout.num_joints(); ++j)
+      if (!m->is_missing(frame, j)) {
+        const auto p = m->position(frame, j);
+        minx = std::min(minx, p.x()), maxx = std::max(maxx, p.x());
+        miny = std::min(miny, p.y()), maxy = std::max(maxy, p.y());
+      }
+  const double scale = 500.0 / std::max({maxx - minx, maxy - miny, 0.1});
+  std::ostringstream s;
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1200\" height=\"640\">\n"
+    << "<rect width=\"1200\" height=\"640\" fill=\"white\"/>\n"
+    << fmt::format("<text x=\"20\" y=\"30\" font-size=\"18\">{}</text>\n", title);
+  auto draw = [&](const Motion& m, double x0, const char* colour, const char* label) {
+    s << fmt::format("<text x=\"{}\" y=\"60\" font-size=\"16\" fill=\"{}\">{}</text>\n", x0 + 200,
+                     colour, label);
+    auto px = [&](const Eigen::Vector3d& p) {
+      return std::pair{x0 + 50 + (p.x() - minx) * scale, 600 - (p.y() - miny) * scale};
+    };
+    for (const Bone& b : layout.bones()) {
+      if (m.is_missing(frame, b.parent) || m.is_missing(frame, b.child)) continue;
+      const auto [x1, y1] = px(m.position(frame, b.parent));
+      const auto [x2, y2] = px(m.position(frame, b.child));
+      s << fmt::format("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" "
+                       "stroke-width=\"4\"/>\n",
+                       x1, y1, x2, y2, colour);
+    }
+    for (int j = 0; j < layout.num_joints(); ++j)
+      if (!m.is_missing(frame, j)) {
+        const auto [x, y] = px(m.position(frame, j));
+        s << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"5\" fill=\"{}\"/>\n", x, y, colour);
+      }
+  };
+  draw(raw, 0, "#c0392b", "raw Kinect joints");
+  draw(fitted, 600, "#2471a3", "fitted skeleton");
+  s << "</svg>\n";
+  return s.str();
+}
+
+int RunExperiment(const ExperimentArgs& args) {
+  const fs::path data(args.data);
+  const fs::path cmu = data / "cmu-bvh";
+  if (!fs::is_directory(cmu)) throw IoError(fmt::format("no CMU BVH folder at {}", cmu.string()));
+  fs::create_directories(args.out);
+  std::vector<fs::path> bvh_files;
+  for (const auto& e : fs::directory_iterator(cmu))
+    if (e.path().extension() == ".bvh") bvh_files.push_back(e.path());
+  std::sort(bvh_files.begin(), bvh_files.end());
+  std::ostringstream md;
+  md << "# Skeleton fit: validation results\n\n"
+     << "Produced by `kinemo experiment fit --data " << args.data << "` (src: "
+     << "apps/kinemo/cmd_experiment_fit.cc, protocol in include/kinemo/fit/validation.h). "
+     << "Do not edit by hand; rerun the command.\n\n";
+
+  // ---- 1. CMU ground truth with the documented corruption ----
+  fit::CorruptionOptions corruption;
+  md << "## 1. Clean mocap with a documented corruption (CMU subject 131)\n\n"
+     << "Ground truth: " << bvh_files.size() << " CMU BVH files (" << cmu.string()
+     << "), converted to the Human3.6M 17-joint layout (fit::ToH36m17), decimated 120 -> 30 Hz. "
+     << "Corruption (fit::CorruptMotion, seed per file): per-frame bone stretching sigma "
+     << corruption.bone_stretch_sigma * 100 << "% (propagated down the tree), Gaussian noise "
+     << corruption.noise_sigma_m * 100 << " cm per axis, " << corruption.outlier_fraction * 100
+     << "% of joints moved " << corruption.outlier_min_m * 100 << "-"
+     << corruption.outlier_max_m * 100 << " cm, " << corruption.missing_fraction * 100
+     << "% missing. MPJPE: mean joint error to the truth (raw: over the samples the input "
+        "has; fit: over all joints, including those missing in the input). Jitter: mean joint "
+        "acceleration (m/s^2). Default options unless said.\n\n";
+  std::vector<Motion> truths, raws;
+  int seed = 1;
+  for (const auto& file : bvh_files) {
+    const Motion truth = Decimate(fit::ToH36m17(io::ReadMotion(file)), kCmuDecimation);
+    fit::CorruptionOptions c = corruption;
+    c.seed = seed++;
+    raws.push_back(fit::CorruptMotion(truth, c));
+    truths.push_back(truth);
+  }
+  auto run_all = [&](const fit::FitOptions& options, double* mpjpe, double* jitter, double* cv,
+                     double* frame_us, double* iterations, int* cold) {
+    double e = 0, j = 0, v = 0, t = 0, it = 0;
+    int cs = 0;
+    for (std::size_t k = 0; k < truths.size(); ++k) {
+      const fit::FitResult r = fit::FitMotion(raws[k], options);
+      const Quality q = Evaluate(r, &truths[k], raws[k]);
+      e += q.mpjpe_m, j += q.jitter, v += q.cv, t += q.median_frame_us, it += q.mean_iterations;
+      cs += q.cold_starts;
+    }
+    const double n = static_cast<double>(truths.size());
+    *mpjpe = e / n, *jitter = j / n, *cv = v / n, *frame_us = t / n, *iterations = it / n, *cold = cs;
+  };
+  double raw_e = 0, raw_j = 0, raw_cv = 0, truth_j = 0;
+  int frames_total = 0;
+  for (std::size_t k = 0; k < truths.size(); ++k) {
+    raw_e += fit::MeanJointError(raws[k], truths[k]);
+    raw_j += fit::MeanJointAcceleration(raws[k]);
+    raw_cv += fit::MeanBoneLengthCv(raws[k]);
+    truth_j += fit::MeanJointAcceleration(truths[k]);
+    frames_total += truths[k].num_frames();
+  }
+  const double nf = static_cast<double>(truths.size());
+  raw_e /= nf, raw_j /= nf, raw_cv /= nf, truth_j /= nf;
+  md << "| | MPJPE (mm) | ratio to raw | bone-length CV | jitter (m/s^2) | median frame (us) | "
+        "LM iterations/frame | cold starts |\n|---|---|---|---|---|---|---|---|\n";
+  md << fmt::format("| truth | 0 | | 0 | {:.2f} | | | |\n", truth_j);
+  md << fmt::format("| raw (corrupted) | {:.1f} | 1 | {:.4f} | {:.2f} | | | |\n", raw_e * 1e3, raw_cv,
+                    raw_j);
+  for (fit::FitMode mode : {fit::FitMode::kOnline, fit::FitMode::kBatch}) {
+    fit::FitOptions o;
+    o.mode = mode;
+    double e, j, v, t, it;
+    int cs;
+    run_all(o, &e, &j, &v, &t, &it, &cs);
+    md << fmt::format("| fit, {} | {:.1f} | {:.3f} | {:.1e} | {:.2f} | {:.1f} | {:.2f} | {} |\n",
+                      fit::ToString(mode), e * 1e3, e / raw_e, v, j, t, it, cs);
+  }
+  md << fmt::format("\n{} frames in {} recordings. Target: MPJPE of the fit <= 0.35 x raw.\n\n",
+                    frames_total, truths.size());
+
+  // ---- 2. Weights ----
+  md << "## 2. Weights (online mode, same data): the experiment behind the defaults\n\n"
+     << "| setting | MPJPE (mm) | jitter (m/s^2) | median frame (us) | LM iterations/frame |\n"
+        "|---|---|---|---|---|\n";
+  auto sweep_row = [&](const std::string& label, const fit::FitOptions& o) {
+    double e, j, v, t, it;
+    int cs;
+    run_all(o, &e, &j, &v, &t, &it, &cs);
+    md << fmt::format("| {} | {:.1f} | {:.2f} | {:.1f} | {:.2f} |\n", label, e * 1e3, j, t, it);
+  };
+  for (double w : {0.0, 0.003, 0.01, 0.03, 0.1, 0.3}) {
+    fit::FitOptions o;
+    o.smoothness_weight = w;
+    o.translation_smoothness_weight = 10 * w;
+    sweep_row(fmt::format("smoothness_weight {} (translation {})", w, 10 * w), o);
+  }
+  for (auto loss : {optim::LossType::kTrivial, optim::LossType::kHuber, optim::LossType::kCauchy})
+    for (double scale : {0.03, 0.05, 0.1}) {
+      fit::FitOptions o;
+      o.ik_loss = loss;
+      o.ik_loss_scale_m = scale;
+      sweep_row(fmt::format("ik_loss {} scale {} m", optim::ToString(loss), scale), o);
+      if (loss == optim::LossType::kTrivial) break;
+    }
+  for (double w : {0.0, 1.0, 10.0}) {
+    fit::FitOptions o;
+    o.joint_limit_weight = w;
+    sweep_row(fmt::format("joint_limit_weight {}", w), o);
+  }
+  for (double w : {0.0, 1e-4, 1e-2}) {
+    fit::FitOptions o;
+    o.pose_prior_weight = w;
+    sweep_row(fmt::format("pose_prior_weight {}", w), o);
+  }
+  for (double tol : {1e-1, 1e-2, 1e-3, 1e-5}) {
+    fit::FitOptions o;
+    o.function_tolerance = tol;
+    sweep_row(fmt::format("function_tolerance {}", tol), o);
+  }
+  md << "\n";
+
+  // ---- 3. Cold start over body yaw ----
+  md << "## 3. Cold start over body yaw 0-180 deg\n\n"
+     << fmt::format(
+            "Frames: {} per recording, evenly spaced, each rotated about the vertical axis by "
+            "yaw 0, 10, ..., 180 deg and corrupted as above; the model calibrated on the "
+            "recording's corrupted frames. Success (the right minimum found): mean joint error "
+            "of the cold-start fit to the truth at most {:.0f} mm above that of the online "
+            "tracking fit of the same corrupted sequence at that frame. Time: median per cold "
+            "start (single thread, on a machine shared with other jobs).\n\n",
+            args.cold_start_frames, kColdStartMarginM * 1e3)
+     << "| strategy | success | median error (mm) | median time (us) | failures at yaw (deg) |\n"
+        "|---|---|---|---|---|\n";
+  for (auto strategy : {fit::ColdStartStrategy::kZeroPose, fit::ColdStartStrategy::kYawStarts,
+                        fit::ColdStartStrategy::kTorsoAlignment,
+                        fit::ColdStartStrategy::kPsoRootRotation, fit::ColdStartStrategy::kLmPso}) {
+    int success = 0, total = 0;
+    std::vector<double> errors, times;
+    std::map<int, int> failures;
+    for (std::size_t k = 0; k < truths.size(); ++k) {
+      auto model = std::make_shared<const fit::KinematicModel>(fit::BuildKinematicModel(raws[k]));
+      fit::FitOptions o;
+      o.cold_start = strategy;
+      fit::FrameFitter fitter(model, o);
+      for (int yaw_deg = 0; yaw_deg <= 180; yaw_deg += 10) {
+        const Motion yawed = Yawed(truths[k], yaw_deg * kPi / 180);
+        fit::CorruptionOptions c = corruption;
+        c.seed = 1000 + yaw_deg + 7 * k;
+        const Motion noisy = fit::CorruptMotion(yawed, c);
+        const fit::FitResult tracked = fit::FitMotion(noisy, fit::FitOptions{});
+        for (int i = 0; i < args.cold_start_frames; ++i) {
+          const int f = (i * yawed.num_frames()) / args.cold_start_frames;
+          const Eigen::Matrix3Xd obs = noisy.frame(f);
+          const Eigen::VectorXd conf = noisy.frame_confidences(f);
+          const auto& s = fitter.ColdStart({&obs, &conf, nullptr});
+          times.push_back(s.time_s);
+          fit::FkResult fk;
+          fit::ForwardKinematics(*model, fitter.pose(), &fk);
+          double e = 0;
+          for (int j = 0; j < yawed.num_joints(); ++j) e += (fk.position[j] - yawed.position(f, j)).norm();
+          e /= yawed.num_joints();
+          double reference = 0;
+          for (int j = 0; j < yawed.num_joints(); ++j)
+            reference += (tracked.fitted.position(f, j) - yawed.position(f, j)).norm();
+          reference /= yawed.num_joints();
+          errors.push_back(e);
+          ++total;
+          if (e <= reference + kColdStartMarginM) ++success;
+          else ++failures[yaw_deg];
+        }
+      }
+    }
+    std::sort(errors.begin(), errors.end());
+    std::sort(times.begin(), times.end());
+    std::string fail_list;
+    for (auto [yaw, count] : failures) fail_list += fmt::format("{}{} (x{})", fail_list.empty() ? "" : ", ", yaw, count);
+    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {} |\n", fit::ToString(strategy),
+                      100.0 * success / total, success, total, errors[errors.size() / 2] * 1e3,
+                      times[times.size() / 2] * 1e6, fail_list.empty() ? "none" : fail_list);
+  }
+  md << "\n";
+
+  // ---- 4. Real Kinect data ----
+  md << "## 4. Real Kinect data: bone-length CV and jitter before and after fitting\n\n"
+     << "| dataset | recordings | frames | CV raw | CV fit | jitter raw (m/s^2) | jitter fit online | "
+        "jitter fit batch | mean distance fit-raw (mm) | median frame (us) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n";
+  auto real = [&](const std::string& name, const std::vector<fs::path>& files) -> std::optional<std::pair<Motion, fit::FitResult>> {
+    double cv_raw = 0, cv_fit = 0, j_raw = 0, j_on = 0, j_b = 0, dist = 0, t = 0;
+    int n = 0, frames = 0;
+    std::optional<std::pair<Motion, fit::FitResult>> example;
+    for (const auto& file : files) {
+      Motion m;
+      try {
+        m = io::ReadMotion(file);
+      } catch (const Error& e) {
+        md << fmt::format("<!-- skipped {}: {} -->\n", file.string(), e.what());
+        continue;
+      }
+      const fit::FitResult online = fit::FitMotion(m, fit::FitOptions{});
+      fit::FitOptions b;
+      b.mode = fit::FitMode::kBatch;
+      const fit::FitResult batch = fit::FitMotion(m, b);
+      const Quality q = Evaluate(online, nullptr, m);
+      cv_raw += fit::MeanBoneLengthCv(m), cv_fit += q.cv;
+      j_raw += fit::MeanJointAcceleration(m), j_on += q.jitter;
+      j_b += fit::MeanJointAcceleration(batch.fitted);
+      dist += online.mpjpe_to_input_m, t += q.median_frame_us;
+      frames += m.num_frames();
+      ++n;
+      if (!example) example = std::pair{m, online};
+    }
+    if (n == 0) {
+      md << fmt::format("| {} | 0 | | | | | | | | |\n", name);
+      return example;
+    }
+    md << fmt::format("| {} | {} | {} | {:.4f} | {:.1e} | {:.2f} | {:.2f} | {:.2f} | {:.1f} | {:.1f} |\n",
+                      name, n, frames, cv_raw / n, cv_fit / n, j_raw / n, j_on / n, j_b / n,
+                      dist / n * 1e3, t / n);
+    return example;
+  };
+  std::vector<fs::path> uiprmd;
+  const fs::path uiprmd_dir = data / "ui-prmd/Segmented_Movements/Kinect/Positions";
+  if (fs::is_directory(uiprmd_dir))
+    for (const auto& e : fs::directory_iterator(uiprmd_dir)) uiprmd.push_back(e.path());
+  std::sort(uiprmd.begin(), uiprmd.end());
+  // Every k-th file so that all movements m01-m10 are represented.
+  std::vector<fs::path> uiprmd_subset;
+  const std::size_t step = std::max<std::size_t>(1, uiprmd.size() / std::max(1, args.uiprmd_files));
+  for (std::size_t i = 0; i < uiprmd.size() && static_cast<int>(uiprmd_subset.size()) < args.uiprmd_files; i += step)
+    uiprmd_subset.push_back(uiprmd[i]);
+  auto example = real("UI-PRMD Kinect (correct, every " + std::to_string(step) + "th file)", uiprmd_subset);
+  std::vector<fs::path> keraal;
+  const fs::path keraal_dir = data / "keraal/sample_G3";
+  if (fs::is_directory(keraal_dir))
+    for (const auto& e : fs::directory_iterator(keraal_dir))
+      if (e.path().filename().string().find("Kinect") != std::string::npos) keraal.push_back(e.path());
+  std::sort(keraal.begin(), keraal.end());
+  real("KERAAL Kinect v2 (sample_G3)", keraal);
+  md << "\nJitter is mean joint acceleration; CV the mean bone-length coefficient of variation "
+        "(0 after fitting up to rounding).\n\n";
+  if (example) {
+    const int frame = example->first.num_frames() / 2;
+    const fs::path svg = fs::path(args.out) / "fit_raw_vs_fitted.svg";
+    std::ofstream(svg) << Svg(example->first, example->second.fitted, frame,
+                              fmt::format("{} frame {}: raw (left) vs fitted (right), front view",
+                                          example->first.metadata.source_file, frame));
+    md << "## 5. A raw vs fitted frame\n\n![raw vs fitted](" << svg.string() << ")\n\nFile: `"
+       << svg.string() << "` (written by this command).\n";
+  }
+  fs::create_directories(fs::path(args.results).parent_path());
+  std::ofstream out(args.results);
+  out << md.str();
+  if (!out) throw IoError(fmt::format("cannot write {}", args.results));
+  fmt::print("{}", md.str());
+  fmt::print("wrote {}\n", args.results);
+  return kExitOk;
+}
+
+const CommandRegistration kRegistration("experiment", 40, [](CLI::App& app) -> CommandRunner {
+  auto args = std::make_shared<ExperimentArgs>();
+  auto* cmd = app.add_subcommand("fit", "skeleton fit: accuracy, smoothness, cold starts, real data");
+  cmd->add_option("--data", args->data, "shared data folder (cmu-bvh, ui-prmd, keraal)");
+  cmd->add_option("--out", args->out, "folder for images");
+  cmd->add_option("--results", args->results, "markdown report to write");
+  cmd->add_option("--uiprmd-files", args->uiprmd_files, "UI-PRMD recordings to fit")->check(CLI::PositiveNumber);
+  cmd->add_option("--cold-start-frames", args->cold_start_frames, "frames per recording and yaw")
+      ->check(CLI::PositiveNumber);
+  return [args] { return RunExperiment(*args); };
+});
+
+}  // namespace
+}  // namespace kinemo::cli
