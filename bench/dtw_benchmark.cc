@@ -1,6 +1,7 @@
 // DTW engine benchmarks (issue 3). Single thread, double precision. ns_per_cell = wall
 // time per DP cell (cells = n*m, or the band's cell count). Run:
 //   build/release/bench/dtw_benchmark --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -51,15 +52,19 @@ DtwOptions Band(double fraction) {
   return o;
 }
 
+// The minimum over repetitions is reported next to mean/median: on a shared machine it is
+// the least disturbed estimate (use --benchmark_repetitions=N).
+double MinOf(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+
 // ---- The four required cases ----------------------------------------------------------
 void BM_Univariate1000Full(benchmark::State& state) { RunDistance(state, 1000, 1000, 1, {}); }
 void BM_Univariate1000Band10(benchmark::State& state) { RunDistance(state, 1000, 1000, 1, Band(0.1)); }
 void BM_D3_500Full(benchmark::State& state) { RunDistance(state, 500, 500, 3, {}); }
 void BM_D75_500Full(benchmark::State& state) { RunDistance(state, 500, 500, 75, {}); }
-BENCHMARK(BM_Univariate1000Full);
-BENCHMARK(BM_Univariate1000Band10);
-BENCHMARK(BM_D3_500Full);
-BENCHMARK(BM_D75_500Full);
+BENCHMARK(BM_Univariate1000Full)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_Univariate1000Band10)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_D3_500Full)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_D75_500Full)->ComputeStatistics("min", MinOf);
 
 // ---- What the extras cost: K tracking (Dtw), the path, squared distance ---------------
 void BM_Univariate1000FullWithPathLength(benchmark::State& state) {
@@ -90,12 +95,12 @@ void BM_Univariate100Full(benchmark::State& state) { RunDistance(state, 100, 100
 void BM_Univariate10000Band10(benchmark::State& state) {
   RunDistance(state, 10000, 10000, 1, Band(0.1));
 }
-BENCHMARK(BM_Univariate1000FullWithPathLength);
-BENCHMARK(BM_Univariate1000FullWithPath);
-BENCHMARK(BM_D3_500FullSquared);
-BENCHMARK(BM_D75_500FullWithPath);
-BENCHMARK(BM_Univariate100Full);
-BENCHMARK(BM_Univariate10000Band10);
+BENCHMARK(BM_Univariate1000FullWithPathLength)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_Univariate1000FullWithPath)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_D3_500FullSquared)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_D75_500FullWithPath)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_Univariate100Full)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_Univariate10000Band10)->ComputeStatistics("min", MinOf);
 
 // Incremental subsequence matcher: one frame against a 100-frame d=8 template.
 void BM_IncrementalPush_m100_d8(benchmark::State& state) {
@@ -108,7 +113,7 @@ void BM_IncrementalPush_m100_d8(benchmark::State& state) {
   }
   SetCellCounter(state, 100);
 }
-BENCHMARK(BM_IncrementalPush_m100_d8);
+BENCHMARK(BM_IncrementalPush_m100_d8)->ComputeStatistics("min", MinOf);
 
 // ---- Nearest-template search: 100 templates of 100 frames x d = 8 ----------------------
 // 10 classes (random-walk prototypes) x 10 members (time-warped, noisy copies); queries are
@@ -170,10 +175,10 @@ void BM_SearchFullWindowLowerBounds(benchmark::State& state) { RunSearch(state, 
 void BM_SearchFullWindowBruteForce(benchmark::State& state) { RunSearch(state, true, {}); }
 void BM_SearchBand10LowerBounds(benchmark::State& state) { RunSearch(state, false, SearchBand()); }
 void BM_SearchBand10BruteForce(benchmark::State& state) { RunSearch(state, true, SearchBand()); }
-BENCHMARK(BM_SearchFullWindowLowerBounds);
-BENCHMARK(BM_SearchFullWindowBruteForce);
-BENCHMARK(BM_SearchBand10LowerBounds);
-BENCHMARK(BM_SearchBand10BruteForce);
+BENCHMARK(BM_SearchFullWindowLowerBounds)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_SearchFullWindowBruteForce)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_SearchBand10LowerBounds)->ComputeStatistics("min", MinOf);
+BENCHMARK(BM_SearchBand10BruteForce)->ComputeStatistics("min", MinOf);
 
 // Speed-up of the cascade over the brute-force loop on the same 50 queries (and a check
 // that both return the same nearest template).

@@ -99,10 +99,10 @@ template <bool kUnivariate, bool kSqrt, bool kSquare>
       }
       double* out = tile + static_cast<std::int64_t>(t - t_first) * H;
       for (int h = 0; h < H; ++h) {
-        out[h] = kSqrt ? std::sqrt(acc0[h]) : acc0[h];
-        out[H + h] = kSqrt ? std::sqrt(acc1[h]) : acc1[h];
-        out[2 * H + h] = kSqrt ? std::sqrt(acc2[h]) : acc2[h];
-        out[3 * H + h] = kSqrt ? std::sqrt(acc3[h]) : acc3[h];
+        out[h] = acc0[h];
+        out[H + h] = acc1[h];
+        out[2 * H + h] = acc2[h];
+        out[3 * H + h] = acc3[h];
       }
     }
   }
@@ -124,8 +124,14 @@ template <bool kUnivariate, bool kSqrt, bool kSquare>
           acc[h] += diff * diff;
         }
       }
-      for (int h = 0; h < H; ++h) out[h] = kSqrt ? std::sqrt(acc[h]) : acc[h];
+      for (int h = 0; h < H; ++h) out[h] = acc[h];
     }
+  }
+  if constexpr (kSqrt) {
+    // One contiguous pass: vectorises to packed sqrt (a per-lane sqrt inside the blocks
+    // above does not).
+    const std::int64_t count = static_cast<std::int64_t>(t_last - t_first + 1) * H;
+    for (std::int64_t i = 0; i < count; ++i) tile[i] = std::sqrt(tile[i]);
   }
   // Window mask: lane h is inside for t in [lane_lo[h] + h, lane_hi[h] + h]. Only the few
   // cells at the two ends of each lane are written.

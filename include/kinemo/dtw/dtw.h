@@ -16,8 +16,12 @@
 //   kSquaredEuclidean  sum_k w_k (a_ik - b_jk)^2
 // with per-dimension weights w_k >= 0 (all 1 by default). For d = 1 Euclidean is |a - b|.
 //
-// The DTW value is symmetric: Dtw(a, b) == Dtw(b, a) (the path transposed) for every
-// option, because the windows below are defined symmetrically.
+// The DTW value is symmetric: Dtw(a, b) == Dtw(b, a) (the path transposed) without a
+// window and with a Sakoe-Chiba band (its definition and its widening are symmetric in
+// n, m); the Itakura window is symmetric up to the discrete widening of ComputeWindow.
+// Performance (bench/dtw_benchmark.cc, docs/ARCHITECTURE.md): one SIMD wavefront kernel
+// for every variant; distance-only calls are the fastest, tracking K costs ~1.5x, the
+// path needs O(window cells) memory.
 #pragma once
 
 #include <cstdint>
