@@ -99,7 +99,9 @@ TEST(Butterworth, FiltFiltFrequencyResponseIsSquaredMagnitudeWithZeroPhase) {
     // Zero phase: the filtered sine is in phase with the input (correlation sign and peak
     // position agree); check the sample-wise ratio in the middle.
     const int mid = 1000 + static_cast<int>(std::lround(rate / (4 * f)));  // near a peak
-    if (h * h > 0.1) EXPECT_NEAR(y(mid, 0) / x(mid, 0), h * h, 0.02) << f << " Hz";
+    if (h * h > 0.1) {
+      EXPECT_NEAR(y(mid, 0) / x(mid, 0), h * h, 0.02) << f << " Hz";
+    }
   }
 }
 
@@ -107,8 +109,14 @@ TEST(Butterworth, EdgePaddingKeepsLinearTrendWithoutTransient) {
   Series x(60, 1);
   for (int i = 0; i < 60; ++i) x(i, 0) = 2.0 + 0.5 * i;
   const Series y = ButterworthFiltFilt(x, {.cutoff_hz = 3.0, .rate_hz = 30.0});
-  // Odd reflection reproduces a straight line exactly (up to rounding), ends included.
-  EXPECT_LT((y - x).cwiseAbs().maxCoeff(), 1e-6);
+  // Odd reflection continues the line through both ends; what remains is the small start-up
+  // transient of the steady-state initial conditions (which assume a constant, not a ramp):
+  // under 0.1% of the 29.5-unit range, ends included.
+  const double padded_error = (y - x).cwiseAbs().maxCoeff();
+  EXPECT_LT(padded_error, 0.03);
+  // Without padding the ends bend visibly.
+  const Series unpadded = ButterworthFiltFilt(x, {.cutoff_hz = 3.0, .rate_hz = 30.0, .padding_per_order = 0});
+  EXPECT_GT((unpadded - x).cwiseAbs().maxCoeff(), 5 * padded_error);
 }
 
 TEST(Butterworth, MissingSamplesSplitTheSeriesAndStayMissing) {
