@@ -19,8 +19,10 @@ constexpr std::uint8_t kHeaderKey = 0x50;  // header byte 2: 80 identifies a C3D
 constexpr int kProcessorIntel = 84;
 constexpr int kProcessorDec = 85;
 constexpr int kProcessorMips = 86;
-// Beyond these a header is corrupt, not a real recording (C3D word limits are 65535).
-constexpr int kMaxPoints = 65535;
+// More points than this is not a marker set (real files hold up to a few hundred); the
+// bound also keeps label de-duplication and layout validation (quadratic) fast on hostile
+// headers (the fuzzer found a 65535-point header that took > 10 s).
+constexpr int kMaxPoints = 4096;
 
 class Reader {
  public:

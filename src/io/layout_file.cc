@@ -14,6 +14,9 @@ LayoutPtr ParseLayoutJson(const std::string& json_text, const std::string& sourc
   } catch (const nlohmann::json::parse_error& e) {
     throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
                      fmt::format("invalid JSON: {}", e.what()));
+  } catch (const nlohmann::json::exception& e) {
+    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
+    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
   }
   auto fail = [&](const std::string& what) { throw ParseError(source_name, {}, what); };
   if (!j.is_object()) fail("expected a JSON object {\"id\", \"joints\", \"parents\"}");

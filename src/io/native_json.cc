@@ -68,6 +68,9 @@ Motion ParseNativeJson(std::string_view text, const std::string& source_name,
   } catch (const json::parse_error& e) {
     throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
                      fmt::format("invalid JSON: {}", e.what()));
+  } catch (const json::exception& e) {
+    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
+    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
   }
   if (!root.is_object()) Fail(source_name, "expected a JSON object with \"format\": \"kinemo-motion\"");
   if (!root.contains("format") || root["format"] != kNativeJsonFormatName)

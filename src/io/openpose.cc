@@ -82,6 +82,9 @@ std::vector<OpenPosePerson> ParseOpenPoseFrame(std::string_view text, const std:
   } catch (const json::parse_error& e) {
     throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
                      fmt::format("invalid JSON: {}", e.what()));
+  } catch (const json::exception& e) {
+    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
+    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
   }
   auto fail = [&](const std::string& what) { throw ParseError(source_name, {}, what); };
   if (!root.is_object() || !root.contains("people") || !root["people"].is_array())

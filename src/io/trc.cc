@@ -44,7 +44,8 @@ Motion ParseTrc(std::string_view text, const std::string& source_name, const Rea
       (key == "DataRate" ? rate : key == "NumFrames" ? num_frames : num_markers) = v;
     }
   }
-  if (num_markers < 1 || num_markers != std::floor(num_markers) || num_markers > 100000)
+  // Same bound as C3D: layout validation is quadratic in the marker count.
+  if (num_markers < 1 || num_markers != std::floor(num_markers) || num_markers > 4096)
     fail(2, fmt::format("NumMarkers {} must be a positive integer", num_markers));
   double scale = 1.0;
   const std::string lu = Lower(units);

@@ -66,6 +66,8 @@ TEST(Malformed, NativeCsv) {
 TEST(Malformed, NativeJson) {
   const std::string head = R"({"format":"kinemo-motion","version":1,"layout":{"id":"pair","joints":["a","b"],"parents":[-1,0]},"frames":[)";
   KINEMO_EXPECT_THROW_MSG(ParseNativeJson("", "m.json"), ParseError, "m.json: at byte");
+  KINEMO_EXPECT_THROW_MSG(ParseNativeJson(head + R"({"t":0,"joints":[[1e999,2,3,1],[1,2,3,1]]}]})", "m.json"),
+                          ParseError, "number overflow");
   KINEMO_EXPECT_THROW_MSG(ParseNativeJson(head + R"({"t":0,"joints":[[1,2,3,1]]})", "m.json"), ParseError,
                           "invalid JSON");  // truncated
   KINEMO_EXPECT_THROW_MSG(ParseNativeJson(head + R"({"t":0,"joints":[[1,2,3,1]]}]})", "m.json"), ParseError,
@@ -134,6 +136,8 @@ TEST(Malformed, KeraalKinectAndVicon) {
 
 TEST(Malformed, KeraalKeypointJson) {
   KINEMO_EXPECT_THROW_MSG(ParseKeraalKeypointJson("", "p.json"), ParseError, "invalid JSON");
+  KINEMO_EXPECT_THROW_MSG(ParseKeraalKeypointJson(R"({"positions": {"1": {"Nose": [1e999, 0.2]}}})", "p.json"),
+                          ParseError, "number overflow");
   KINEMO_EXPECT_THROW_MSG(ParseKeraalKeypointJson(R"({"frames": {}})", "p.json"), ParseError,
                           "expected {\"positions\"");
   KINEMO_EXPECT_THROW_MSG(ParseKeraalKeypointJson(R"({"positions": {}})", "p.json"), ParseError, "no frames");
@@ -180,6 +184,9 @@ TEST(Malformed, MediaPipeCsv) {
 TEST(Malformed, OpenPose) {
   auto one = [](const std::string& text) { return std::vector<OpenPoseFrameText>{{"f.json", text}}; };
   KINEMO_EXPECT_THROW_MSG(ParseOpenPoseFrames({}, "dir"), ParseError, "no OpenPose frames");
+  // Found by the fuzzer: a number beyond double is nlohmann's out_of_range, not a parse error.
+  KINEMO_EXPECT_THROW_MSG(ParseOpenPoseFrames(one(R"({"people": [{"pose_keypoints_2d": [0.72e971, 2, 0.5]}]})"), "dir"),
+                          ParseError, "f.json: invalid JSON: [json.exception.out_of_range.406] number overflow");
   KINEMO_EXPECT_THROW_MSG(ParseOpenPoseFrames(one(""), "dir"), ParseError, "f.json: at byte 1: invalid JSON");
   KINEMO_EXPECT_THROW_MSG(ParseOpenPoseFrames(one(R"({"persons": []})"), "dir"), ParseError,
                           "expected an OpenPose frame");
