@@ -8,6 +8,7 @@
 
 #include "command.h"
 #include "kinemo/core/error.h"
+#include "kinemo/depth/recording_fit.h"
 #include "kinemo/fit/export.h"
 #include "kinemo/fit/fitter.h"
 
@@ -76,7 +77,7 @@ nlohmann::json SummaryJson(const fit::FitResult& result, const FitArgs& args) {
 }
 
 int RunFit(const FitArgs& args) {
-  const Motion motion = io::ReadMotion(args.input, ToReadOptions(args.input_options));
+  const io::ReadOptions read_options = ToReadOptions(args.input_options);
   fit::FitOptions options;
   options.mode = fit::FitModeFromString(args.mode);
   options.skeleton = fit::ModelSkeletonFromString(args.skeleton);
@@ -84,7 +85,16 @@ int RunFit(const FitArgs& args) {
   options.smoothness_weight = args.smoothness;
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument(error);
-  const fit::FitResult result = fit::FitMotion(motion, options);
+  // A recording folder (docs/FORMATS.md) is lifted first and fitted with E_d on its depth
+  // images; the output is in the recording's world frame (depth module).
+  fit::FitResult result;
+  if (depth::Recording::IsRecording(args.input)) {
+    depth::RecordingFitOptions recording_options;
+    recording_options.lift.person = read_options.person;
+    result = depth::FitRecording(depth::Recording::Open(args.input, read_options), options, recording_options).fit;
+  } else {
+    result = fit::FitMotion(io::ReadMotion(args.input, read_options), options);
+  }
   io::WriteMotion(result.fitted, args.output);
   if (!args.bvh.empty()) io::WriteBvh(fit::FittedSkeletonBvh(result), args.bvh);
   if (!args.angles.empty()) {
