@@ -185,7 +185,9 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
       if (options.fit) {
         t0 = std::chrono::steady_clock::now();
         try {
-          const fit::FitResult fitted = fit::FitMotion(lifted, fit::FitOptions{});
+          fit::FitOptions no_depth;
+          no_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
+          const fit::FitResult fitted = fit::FitMotion(lifted, no_depth);
           acc.fitted.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
           acc.fitted.Add(truth, nullptr);
@@ -197,6 +199,7 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         try {
           fit::FitOptions with_depth;
           with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
+          with_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
           const fit::FitResult fitted = fit::FitMotion(lifted, with_depth, &observations.pointers);
           acc.fitted_depth.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
@@ -336,7 +339,8 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "by other tools**, as the issue's target protocol asks; the lifter was designed knowing this simulator, "
         "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
   md += "- Each recording is written as a recording folder, read back and lifted exactly as `kinemo lift` does; "
-        "the fit is `fit::FitMotion` with default options (online mode), once without and once with E_d "
+        "the fit is `fit::FitMotion` with default options (online mode) except bone lengths from joints with "
+        "lifted confidence >= 0.3 (as `kinemo fit RECORDING_DIR`), once without and once with E_d "
         "(`DepthImageObservation` on the recording's depth images, `depth_surface_offset_m` = 0.05).\n";
   md += "- Metric: mean per-joint position error (MPJPE) over the 16 core joints vs the motion's joint centres, "
         "in the motion's world frame, over the joints the method produced; the percentage in brackets is the "

@@ -19,6 +19,7 @@ RecordingFitResult FitRecording(const Recording& recording, fit::FitOptions fit_
                                 const RecordingFitOptions& options) {
   RecordingFitResult result;
   result.lifted = LiftRecording(recording, options.lift, &result.lift_summary);
+  fit_options.model.min_confidence = options.bone_length_min_confidence;
   if (!options.use_depth_term) {
     result.fit = fit::FitMotion(result.lifted, fit_options);
     return result;

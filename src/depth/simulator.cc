@@ -270,7 +270,8 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
   const int n = width * height;
   std::copy(background_.begin(), background_.end(), clean_.begin());
   std::vector<double> joint_radius;
-  for (const Capsule& c : BodyCapsules(motion_, frame, build_scale_, forward_, &joint_radius)) RasteriseCapsule(c);
+  const std::vector<Capsule> capsules = BodyCapsules(motion_, frame, build_scale_, forward_, &joint_radius);
+  for (const Capsule& c : capsules) RasteriseCapsule(c);
   for (float& z : clean_)
     if (z < options_.min_range_m || z > options_.max_range_m) z = 0.0f;
 
@@ -363,11 +364,20 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
       ++local.out_of_view_keypoints;
       continue;
     }
+    // How deep the joint lies inside the body: the most any capsule containing it covers it
+    // (joints outside the core, such as a chest or collar joint, sit inside the trunk).
+    double own_depth_m = joint_radius[j];
+    for (const Capsule& c : capsules) {
+      const Eigen::Vector3d ab = c.b - c.a;
+      const double t = ab.squaredNorm() > 0.0 ? std::clamp((world - c.a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+      const double inside = c.radius_m - (world - (c.a + t * ab)).norm();
+      own_depth_m = std::max(own_depth_m, inside);
+    }
     // Occluded: something in the clean depth lies well in front of the joint's own surface.
     bool occluded = false;
     if (const auto dp = calibration_.depth_camera.Project(p_depth); dp && calibration_.depth_camera.Contains(*dp)) {
       const float surface = clean_[static_cast<int>(std::lround(dp->y())) * width + static_cast<int>(std::lround(dp->x()))];
-      occluded = surface > 0.0f && surface < p_depth.z() - joint_radius[j] - options_.occlusion_margin_m;
+      occluded = surface > 0.0f && surface < p_depth.z() - own_depth_m - options_.occlusion_margin_m;
     }
     if (uniform(rng_) < options_.miss_probability) {
       ++local.missed_keypoints;

@@ -21,6 +21,12 @@ struct RecordingFitOptions {
   // 0: 5 cm, the mean of the core joints' radii (SurfaceToCentreOffsets, lifting.h).
   double depth_surface_offset_m = 0.05;
   DepthObservationOptions observation;
+  // Bone lengths are estimated from joints with at least this lifted confidence (replaces
+  // FitOptions::model.min_confidence, whose 0.6 is chosen for Kinect SDK joints). Lifted
+  // confidences are detector confidence x depth support (lifting.h): 0.3 keeps confident
+  // detections on partly covered limbs and drops occluded joints (x 0.35 in the simulator,
+  // OpenPose typically < 0.3 for guessed joints).
+  double bone_length_min_confidence = 0.3;
 };
 
 // The depth images of a recording as fit::DepthObservation objects, one per frame, in the
