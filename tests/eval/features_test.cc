@@ -84,7 +84,9 @@ TEST(ComputeAngles, ShoulderAbductionIsInTheFrontalPlaneWithSign) {
   q[CoreJoint::kLeftElbow] = {0.5, 1.5, 0};
   EXPECT_NEAR(AngleOf(q, "left_shoulder_abduction"), 90.0, kTolDeg);
   EXPECT_NEAR(AngleOf(q, "left_shoulder_elevation"), 90.0, kTolDeg);
-  EXPECT_NEAR(AngleOf(q, "left_shoulder_flexion"), 0.0, 1e-3);  // straight sideways: not forward
+  // Straight sideways the arm is normal to the sagittal plane: flexion is undefined there
+  // and reported missing, not as a number.
+  EXPECT_TRUE(std::isnan(AngleOf(q, "left_shoulder_flexion")));
   // 45 deg adduction across the body is negative abduction.
   q[CoreJoint::kLeftElbow] = Eigen::Vector3d(0.2, 1.5, 0) + Eigen::Vector3d(-std::sqrt(0.045), -std::sqrt(0.045), 0);
   EXPECT_NEAR(AngleOf(q, "left_shoulder_abduction"), -45.0, kTolDeg);
@@ -150,8 +152,10 @@ TEST(UnwrapDegrees, RemovesJumpsAndCentresMedian) {
   Eigen::MatrixXd d(5, 1);
   d << 170, 179, -179, -170, std::numeric_limits<double>::quiet_NaN();
   UnwrapDegrees(&d);
-  EXPECT_NEAR(d(2, 0), 181.0, kTolDeg);
-  EXPECT_NEAR(d(3, 0), 190.0, kTolDeg);
+  // Unwrapped 170, 179, 181, 190; the median (181) is moved into (-180, 180].
+  EXPECT_NEAR(d(2, 0), -179.0, kTolDeg);
+  EXPECT_NEAR(d(3, 0), -170.0, kTolDeg);
+  EXPECT_NEAR(d(0, 0), -190.0, kTolDeg);
   EXPECT_TRUE(std::isnan(d(4, 0)));
   Eigen::MatrixXd e(3, 1);
   e << 370, 371, 372;
