@@ -15,7 +15,7 @@ if(KINEMO_WITH_SERVER AND CPP_HTTPLIB_FOUND)
   set(KINEMO_HAVE_SERVER ON CACHE INTERNAL "kinemo is built with the HTTP server")
   kinemo_add_module(server
     SOURCES server.cc action_library.cc json_codec.cc push_channel.cc session_registry.cc
-            static_files.cc
+            static_files.cc load_test.cc
     DEPS kinemo::stream kinemo::eval kinemo::io
     PRIVATE_DEPS PkgConfig::CPP_HTTPLIB nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 else()

@@ -55,7 +55,7 @@ struct GridSample {
 
 struct Candidate {
   std::int64_t begin = 0, end = 0;  // grid indices
-  double normalized_distance = 0.0;
+  double cost = 0.0;                // U / template frames, band units
 };
 
 }  // namespace
@@ -82,7 +82,8 @@ bool SessionOptions::IsValid(std::string* error) const {
       !(one_euro_derivative_cutoff_hz > 0.0))
     return Fail(error, "One Euro settings: cutoffs must be > 0 and beta >= 0");
   if (bone_length_frames < 1) return Fail(error, "bone_length_frames must be >= 1");
-  if (!(match_threshold_factor > 0.0)) return Fail(error, "match_threshold_factor must be > 0");
+  if (!(max_cost_fraction_of_still > 0.0 && max_cost_fraction_of_still < 1.0))
+    return Fail(error, "max_cost_fraction_of_still must be in (0, 1)");
   if (end_confirm_frames < 0) return Fail(error, "end_confirm_frames must be >= 0");
   if (!(min_duration_fraction > 0.0) || !(max_duration_factor > min_duration_fraction))
     return Fail(error, "need 0 < min_duration_fraction < max_duration_factor");
@@ -141,7 +142,8 @@ struct Session::Impl {
   std::int64_t matcher_base = 0;  // grid index of the matcher's frame 0
   std::deque<GridSample> grid_history;
   std::optional<Candidate> candidate;
-  double accept_distance = 0.0;
+  double accept_distance = 0.0;  // largest accepted U / m
+  double still_cost_ = 0.0;
   int min_match_samples = 1, max_match_samples = 1;
   std::optional<double> progress;
   bool repetition_open = false;  // a "started" event was sent for the coming repetition
@@ -207,7 +209,7 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   // mean tolerance band for it and weighted by the template's alignment weight (the
   // weights eval uses for its shared warping path), normalised to sum 1. A per-frame
   // distance of 1 is then "one band off, on average over the weighted angles", which
-  // makes match_threshold_factor independent of the exercise's range of motion.
+  // makes max_cost_fraction_of_still independent of the exercise's range of motion.
   const int d = tmpl->num_angles();
   Eigen::VectorXd weights = Eigen::VectorXd::Ones(d);
   if (tmpl->alignment_weights.size() == d && tmpl->alignment_weights.sum() > 0.0)
@@ -221,7 +223,20 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   match_options.distance = dtw::LocalDistance::kEuclidean;
   match_options.dimension_weights = weights;
   matcher.emplace(tmpl->mean_deg, match_options);
-  accept_distance = options.match_threshold_factor;
+  // The cost of standing still: the template matched against a performer who holds its
+  // first (or last) pose throughout, per template frame, in the matcher's units. A
+  // repetition must explain the movement clearly better than that.
+  double still_cost = std::numeric_limits<double>::infinity();
+  for (const int pose : {0, tmpl->num_frames() - 1}) {
+    double total = 0.0;
+    for (int i = 0; i < tmpl->num_frames(); ++i)
+      total += std::sqrt(((tmpl->mean_deg.row(i) - tmpl->mean_deg.row(pose)).array().square() *
+                          weights.transpose().array())
+                             .sum());
+    still_cost = std::min(still_cost, total / tmpl->num_frames());
+  }
+  still_cost_ = still_cost;
+  accept_distance = options.max_cost_fraction_of_still * still_cost;
 
   const double rate_hz = tmpl->spec.rate_hz;
   grid_dt_s = 1.0 / rate_hz;
@@ -413,10 +428,14 @@ void Session::Impl::MatchSample(const GridSample& sample, bool live, FrameResult
   const std::int64_t begin = matcher_base + match.begin;
   const std::int64_t end = matcher_base + match.end;
   const std::int64_t length = end - begin + 1;
-  if (std::isfinite(match.normalized_distance) && match.normalized_distance <= accept_distance &&
-      length >= min_match_samples && length <= max_match_samples &&
-      (!candidate || match.normalized_distance < candidate->normalized_distance))
-    candidate = Candidate{begin, end, match.normalized_distance};
+  // Matches are compared by their total cost per template frame, U / m (not U / K): a
+  // path that lingers at the template's resting end keeps lowering U / K as it grows
+  // (rest matches rest cheaply), which would merge a repetition with the next one, while
+  // its total cost U only grows (SPRING ranks by U for the same reason).
+  const double cost = match.distance / matcher->template_length();
+  if (std::isfinite(cost) && cost <= accept_distance && length >= min_match_samples &&
+      length <= max_match_samples && (!candidate || cost < candidate->cost))
+    candidate = Candidate{begin, end, cost};
   if (!live) return;
   UpdateProgress(result);
   if (!repetition_open && progress && *progress >= kStartedProgress) {

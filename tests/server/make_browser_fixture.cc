@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
       int subject, repetition;
       bool correct;
     };
-    const Part parts[] = {{8, 1, true}, {9, 1, false}, {10, 1, true}};
+    const Part parts[] = {{8, 1, true}, {9, 1, false}, {9, 2, true}};
     int n = 0;
     for (const Part& p : parts) {
       const Motion motion = testing::ReadUiPrmd("m07", p.subject, p.repetition, p.correct);

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../stream/live_test_data.h"
+#include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
 #include "kinemo/io/native_csv.h"
 #include "kinemo/io/native_json.h"
@@ -238,7 +239,7 @@ TEST_F(ServerTest, SessionLifecycle) {
 TEST_F(ServerTest, ReplayOfRealRepetitionsCountsAndJudgesThem) {
   // Held-out subjects' executions back to back, streamed in batches of 15 frames.
   std::vector<Motion> parts = {ReadUiPrmd("m07", 8, 2, true), ReadUiPrmd("m07", 9, 2, false),
-                               ReadUiPrmd("m07", 10, 2, true), ReadUiPrmd("m07", 10, 2, false)};
+                               ReadUiPrmd("m07", 9, 1, true), ReadUiPrmd("m07", 8, 1, false)};
   const Motion stream = Concatenate(parts);
   const std::string id = CreateSession();
   int ended = 0;
@@ -526,11 +527,11 @@ TEST(ServerOptionsTest, InvalidOptionsAndUnreadableTemplates) {
   options.port = 70000;
   EXPECT_FALSE(options.IsValid(&error));
   EXPECT_THAT(error, HasSubstr("port"));
-  EXPECT_THROW(Server{options}, InvalidArgument);
+  EXPECT_THROW(Server{options}, kinemo::InvalidArgument);
   options = ServerOptions{};
   options.templates_dir = "/nonexistent/templates";
   EXPECT_THAT([&] { Server server(options); },
-              ::testing::ThrowsMessage<IoError>(HasSubstr("/nonexistent/templates")));
+              ::testing::ThrowsMessage<kinemo::IoError>(HasSubstr("/nonexistent/templates")));
 }
 
 TEST(ServerPortTest, BusyPortIsAClearError) {
@@ -539,7 +540,7 @@ TEST(ServerPortTest, BusyPortIsAClearError) {
   Server first(options);
   options.port = first.Start();
   Server second(options);
-  EXPECT_THAT([&] { second.Start(); }, ::testing::ThrowsMessage<IoError>(HasSubstr("cannot listen")));
+  EXPECT_THAT([&] { second.Start(); }, ::testing::ThrowsMessage<kinemo::IoError>(HasSubstr("cannot listen")));
 }
 
 }  // namespace

@@ -58,12 +58,14 @@ FrameInput InputOf(const Motion& motion, int f) {
 }
 
 TEST_F(SessionTest, CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
-  // Held-out subjects s08-s10: correct and incorrect executions, back to back.
+  // Held-out subjects s08 and s09: correct and incorrect executions, back to back. (s10
+  // raises the other arm than the training subjects; see the next test.)
   std::vector<Recorded> parts;
-  for (int s = 8; s <= 10; ++s) {
-    parts.push_back({ReadUiPrmd("m07", s, 1, true), true});
-    parts.push_back({ReadUiPrmd("m07", s, 1, false), false});
-  }
+  for (int s = 8; s <= 9; ++s)
+    for (int e = 1; e <= 2; ++e) {
+      parts.push_back({ReadUiPrmd("m07", s, e, true), true});
+      parts.push_back({ReadUiPrmd("m07", s, e, false), false});
+    }
   std::vector<Motion> motions;
   for (const auto& p : parts) motions.push_back(p.motion);
   const Motion stream = Concatenate(motions);
@@ -99,6 +101,23 @@ TEST_F(SessionTest, CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
   }
   std::printf("live verdicts matching the dataset's labels: %d of %zu\n", agree_with_label,
               parts.size());
+}
+
+TEST_F(SessionTest, StandingStillOrMovingTheOtherArmIsNotARepetition) {
+  // s10 performs m07 with the left arm; the template (s01-s07) moves the right one.
+  const Motion other_arm = ReadUiPrmd("m07", 10, 1, true);
+  Session session(shoulder_, other_arm.layout_ptr());
+  Replay(&session, other_arm);
+  EXPECT_EQ(session.Summary().repetitions.size(), 0u);
+  // Ten seconds of the first frame held still.
+  const Motion motion = ReadUiPrmd("m07", 8, 1, true);
+  Session still(shoulder_, motion.layout_ptr());
+  for (int f = 0; f < 300; ++f) {
+    FrameInput input = InputOf(motion, 0);
+    input.time_s = f / 30.0;
+    EXPECT_EQ(still.Push(input).repetitions, 0);
+  }
+  EXPECT_TRUE(still.Finish().empty());
 }
 
 TEST_F(SessionTest, ProgressRisesThroughARepetitionAndAnglesAreReported) {

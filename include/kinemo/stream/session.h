@@ -58,11 +58,15 @@ struct SessionOptions {
   // Frames used to estimate the subject's bone lengths before the fitter starts (the
   // fitter needs fixed lengths; median over the first confident frames). 15 = 0.5 s.
   int bone_length_frames = 15;
-  // Repetition segmentation: a match of the template ending at frame t is accepted when
-  // its path-normalised distance (eq. 13 form, over all angles) is below
-  // `match_threshold_factor` x the template's verdict threshold, and no better match
-  // ending later appears within `end_confirm_frames` frames.
-  double match_threshold_factor = 3.0;
+  // Repetition segmentation (incremental subsequence DTW of the live angles against the
+  // template, in units of the template's tolerance band): a match is a repetition when its
+  // cost per template frame is below this fraction of the cost of standing still (the
+  // template matched against its own first or last pose held throughout), and no better
+  // match ending later appears within `end_confirm_frames` grid frames. Measured on the
+  // bundled UI-PRMD m07 recordings (tests/stream): correct executions cost 0.19-0.21 of
+  // standing still, incorrect ones up to 0.45, and standing still or moving the other
+  // arm 0.95-1.0; 0.6 separates them with margin on both sides.
+  double max_cost_fraction_of_still = 0.6;
   int end_confirm_frames = 10;
   // A repetition must last at least this fraction of the template's duration and at most
   // this multiple of it (people do move slower or faster than the template).

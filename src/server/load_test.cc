@@ -1,0 +1,171 @@
+#include "kinemo/server/load_test.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "kinemo/core/error.h"
+
+// Last: httplib's <resolv.h> defines `_res`, which breaks Eigen headers included after it.
+#include <httplib.h>
+
+namespace kinemo::server {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+bool IsLoopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+// One frame as the request body of POST .../frames.
+std::string FrameBody(const Motion& motion, int frame, double time_s) {
+  json joints = json::array();
+  for (int j = 0; j < motion.num_joints(); ++j) {
+    if (motion.is_missing(frame, j)) {
+      joints.push_back(nullptr);
+      continue;
+    }
+    const auto p = motion.position(frame, j);
+    joints.push_back({p.x(), p.y(), p.z(), motion.confidence(frame, j)});
+  }
+  return json{{"frames", {{{"t", time_s}, {"joints", std::move(joints)}}}}}.dump();
+}
+
+double Percentile(std::vector<double>* values, double q) {
+  if (values->empty()) return 0.0;
+  const std::size_t k = std::min(values->size() - 1,
+                                 static_cast<std::size_t>(std::ceil(q * values->size())) - 1);
+  std::nth_element(values->begin(), values->begin() + k, values->end());
+  return (*values)[k];
+}
+
+struct ClientResult {
+  std::vector<double> latencies_ms;
+  long sent = 0, dropped = 0, late = 0;
+  std::string error;
+};
+
+void RunClient(const LoadTestOptions& options, const std::vector<std::string>& bodies,
+               Clock::time_point start, ClientResult* result) {
+  httplib::Client client(options.host, options.port);
+  const auto timeout = std::chrono::duration<double>(options.request_timeout_s);
+  client.set_read_timeout(std::chrono::duration_cast<std::chrono::microseconds>(timeout));
+  client.set_write_timeout(std::chrono::duration_cast<std::chrono::microseconds>(timeout));
+  client.set_keep_alive(true);
+  const auto created = client.Post(
+      "/api/v1/sessions", json{{"action", options.action}, {"layout", options.layout}}.dump(),
+      "application/json");
+  if (!created || created->status != 201) {
+    result->error = created ? fmt::format("session not created: HTTP {}: {}", created->status,
+                                          created->body.substr(0, 200))
+                            : "session not created: " + httplib::to_string(created.error());
+    return;
+  }
+  const std::string id = json::parse(created->body).value("id", "");
+  const std::string path = "/api/v1/sessions/" + id + "/frames";
+  const auto period = std::chrono::duration<double>(1.0 / options.frame_rate_hz);
+  const long total = std::lround(options.step_duration_s * options.frame_rate_hz);
+  result->latencies_ms.reserve(total);
+  for (long k = 0; k < total; ++k) {
+    const auto due = start + std::chrono::duration_cast<Clock::duration>(k * period);
+    const auto now = Clock::now();
+    if (now < due) std::this_thread::sleep_until(due);
+    else if (now - due > period) ++result->late;
+    const auto reply = client.Post(path, bodies[k % bodies.size()], "application/json");
+    ++result->sent;
+    if (!reply || reply->status != 200) {
+      ++result->dropped;
+      continue;
+    }
+    result->latencies_ms.push_back(
+        std::chrono::duration<double, std::milli>(Clock::now() - due).count());
+  }
+  client.Delete(("/api/v1/sessions/" + id).c_str());
+}
+
+}  // namespace
+
+bool LoadTestOptions::IsValid(std::string* error) const {
+  const auto fail = [&](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (!IsLoopback(host)) return fail(fmt::format("host {} is not a loopback address", host));
+  if (port < 1 || port > 65535) return fail("port must be in 1..65535");
+  if (action.empty() || layout.empty()) return fail("action and layout are required");
+  if (session_counts.empty()) return fail("no session counts given");
+  for (const int n : session_counts)
+    if (n < 1 || n > 1024) return fail("session counts must be in 1..1024");
+  if (!(frame_rate_hz > 0 && frame_rate_hz <= 240)) return fail("frame_rate_hz must be in (0, 240]");
+  if (!(step_duration_s > 0 && step_duration_s <= 120)) return fail("step_duration_s must be in (0, 120]");
+  if (!(max_p99_latency_ms > 0)) return fail("max_p99_latency_ms must be > 0");
+  if (!(request_timeout_s > 0 && request_timeout_s <= 60)) return fail("request_timeout_s must be in (0, 60]");
+  return true;
+}
+
+LoadTestSummary RunLoadTest(const LoadTestOptions& options, const Motion& motion) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("load test: " + error);
+  if (motion.empty()) throw InvalidArgument("load test: the motion has no frames");
+  // Every frame of the schedule, pre-encoded so the clients measure the server, not JSON
+  // encoding. The motion loops; times keep increasing at the schedule's rate.
+  const long total = std::lround(options.step_duration_s * options.frame_rate_hz);
+  std::vector<std::string> bodies;
+  bodies.reserve(total);
+  for (long k = 0; k < total; ++k)
+    bodies.push_back(FrameBody(motion, static_cast<int>(k % motion.num_frames()),
+                               static_cast<double>(k) / options.frame_rate_hz));
+
+  LoadTestSummary summary;
+  for (const int sessions : options.session_counts) {
+    std::vector<ClientResult> results(sessions);
+    std::vector<std::thread> threads;
+    // Clients start staggered over one frame period, as independent cameras would.
+    const auto start = Clock::now() + std::chrono::milliseconds(200);
+    const auto period = std::chrono::duration<double>(1.0 / options.frame_rate_hz);
+    for (int i = 0; i < sessions; ++i) {
+      const auto offset = std::chrono::duration_cast<Clock::duration>(period * i / sessions);
+      threads.emplace_back(RunClient, std::cref(options), std::cref(bodies), start + offset,
+                           &results[i]);
+    }
+    for (auto& t : threads) t.join();
+    LoadTestStep step;
+    step.sessions = sessions;
+    std::vector<double> latencies;
+    for (const auto& r : results) {
+      if (!r.error.empty())
+        throw IoError(fmt::format("load test with {} sessions: {}", sessions, r.error));
+      step.frames_sent += r.sent;
+      step.frames_dropped += r.dropped;
+      step.frames_late += r.late;
+      latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
+    }
+    step.p50_ms = Percentile(&latencies, 0.50);
+    step.p90_ms = Percentile(&latencies, 0.90);
+    step.p99_ms = Percentile(&latencies, 0.99);
+    step.max_ms = latencies.empty() ? 0.0 : *std::max_element(latencies.begin(), latencies.end());
+    step.achieved_rate_hz = static_cast<double>(step.frames_sent) / sessions / options.step_duration_s;
+    step.passed = step.frames_dropped == 0 && step.p99_ms < options.max_p99_latency_ms;
+    summary.steps.push_back(step);
+    if (!step.passed) break;
+    summary.largest_passing_sessions = sessions;
+  }
+  summary.message =
+      summary.largest_passing_sessions > 0
+          ? fmt::format("largest passing: {} sessions at {} frames/s (p99 < {} ms, none dropped)",
+                        summary.largest_passing_sessions, options.frame_rate_hz,
+                        options.max_p99_latency_ms)
+          : "even the smallest step failed";
+  return summary;
+}
+
+}  // namespace kinemo::server
