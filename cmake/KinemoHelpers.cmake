@@ -5,6 +5,11 @@ function(kinemo_set_warnings target)
   if(KINEMO_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    # GCC 12 reports impossible overlaps in std::string's memcpy at -O2/-O3 (-Wrestrict false
+    # positive, GCC bug 105329, fixed in 13).
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   if(KINEMO_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # GCC 12's -Wmaybe-uninitialized gives false positives inside libstdc++ (std::function,
     # std::regex, std::optional) once ASan instrumentation is on (GCC bug 105562 and kin);
