@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "kinemo/core/error.h"
 #include "kinemo/server/load_test.h"
 #include "kinemo/server/server.h"
 

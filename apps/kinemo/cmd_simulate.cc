@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "command.h"
+#include "kinemo/core/error.h"
 #include "kinemo/depth/simulator.h"
 
 namespace kinemo::cli {

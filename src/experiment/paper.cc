@@ -175,7 +175,9 @@ SectionResult Optimizers(Context& ctx) {
   std::vector<std::string> plot_names;
   std::map<std::pair<std::string, int>, std::vector<PlotSeries>> curves;
   for (const auto& c : r.cells) {
-    PlotSeries series{optim::ToString(c.method), {}, c.median_curve};
+    PlotSeries series;
+    series.label = optim::ToString(c.method);
+    series.y = c.median_curve;
     for (std::size_t k = 0; k < c.median_curve.size(); ++k) series.x.push_back(static_cast<double>(k));
     curves[{c.function, c.dimension}].push_back(std::move(series));
   }
@@ -503,13 +505,16 @@ SectionResult DistanceAngle(Context& ctx) {
   }
   auto plot = [&](const std::map<double, double>& values, const std::string& x_label, const std::string& name,
                   const std::string& title) {
-    PlotSeries ours{"ours (simulated Kinect v1)", {}, {}};
+    PlotSeries ours;
+    ours.label = "ours (simulated Kinect v1)";
     for (const auto& [x, y] : values) {
       ours.x.push_back(x);
       ours.y.push_back(100.0 * y);
     }
-    PlotSeries clean{"ours, no camera (fitted Kinect joints)", ours.x,
-                     std::vector<double>(ours.x.size(), 100.0 * clean_accuracy)};
+    PlotSeries clean;
+    clean.label = "ours, no camera (fitted Kinect joints)";
+    clean.x = ours.x;
+    clean.y = std::vector<double>(ours.x.size(), 100.0 * clean_accuracy);
     clean.dashed = true;
     LinePlotOptions po;
     po.title = title;

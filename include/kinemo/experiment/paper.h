@@ -40,12 +40,12 @@ struct PaperExperimentOptions {
 };
 
 struct SectionResult {
-  std::string id;
-  std::string title;
-  std::string markdown;   // the section's body (tables, commentary)
-  std::string json;       // machine-readable results (a JSON object, as text)
+  std::string id{};
+  std::string title{};
+  std::string markdown{};  // the section's body (tables, commentary)
+  std::string json{};      // machine-readable results (a JSON object, as text)
   // Plots: file name (e.g. "fig4_sphere.svg") and SVG document.
-  std::vector<std::pair<std::string, std::string>> plots;
+  std::vector<std::pair<std::string, std::string>> plots{};
   double seconds = 0.0;
 };
 
