@@ -30,8 +30,12 @@ void ExpectCountsConsistent(const json& counts) {
   const int total = tp + fn + tn + fp;
   ASSERT_GT(total, 0);
   EXPECT_DOUBLE_EQ(counts["accuracy"].get<double>(), static_cast<double>(tp + tn) / total);
-  if (tp + fn > 0) EXPECT_DOUBLE_EQ(counts["sensitivity"].get<double>(), static_cast<double>(tp) / (tp + fn));
-  if (tn + fp > 0) EXPECT_DOUBLE_EQ(counts["specificity"].get<double>(), static_cast<double>(tn) / (tn + fp));
+  if (tp + fn > 0) {
+    EXPECT_DOUBLE_EQ(counts["sensitivity"].get<double>(), static_cast<double>(tp) / (tp + fn));
+  }
+  if (tn + fp > 0) {
+    EXPECT_DOUBLE_EQ(counts["specificity"].get<double>(), static_cast<double>(tn) / (tn + fp));
+  }
 }
 
 class ReducedPaperRun : public ::testing::Test {

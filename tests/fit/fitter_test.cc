@@ -150,7 +150,9 @@ TEST(FrameFitter, OnlineTrackingIsWarmStartedAndSmooth) {
     const auto& s = fitter.FitNext({&observed, nullptr, nullptr});
     ASSERT_TRUE(s.fitted()) << s.message;
     if (s.cold_start) ++cold;
-    if (f > 0) EXPECT_LE(s.iterations, FitOptions{}.max_iterations);
+    if (f > 0) {
+      EXPECT_LE(s.iterations, FitOptions{}.max_iterations);
+    }
     raw_error += Mpjpe(observed, clean);
     fit_error += Mpjpe(testing::Positions(*model, fitter.pose()), clean);
   }
@@ -344,7 +346,9 @@ TEST(FitMotion, LayoutsWithoutAPelvisRootAreFittedOnTheirCoreSkeleton) {
     p.col(0) = core.col(3);  // nose = head
     motion.AppendFrame(p);
   }
-  EXPECT_THAT([&] { FitMotion(motion, FitOptions{.skeleton = ModelSkeleton::kInputLayout}); },
+  FitOptions input_layout;
+  input_layout.skeleton = ModelSkeleton::kInputLayout;
+  EXPECT_THAT([&] { FitMotion(motion, input_layout); },
               ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("rooted at 'nose'")));
   const FitResult result = FitMotion(motion, FitOptions{});
   EXPECT_EQ(result.model->layout().id(), "core16");
