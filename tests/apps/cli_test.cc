@@ -22,7 +22,7 @@ struct RunResult {
   std::string output;  // stdout and stderr
 };
 
-RunResult Run(const std::string& args) {
+RunResult RunKinemo(const std::string& args) {
   const std::string command = std::string(KINEMO_CLI_PATH) + " " + args + " 2>&1";
   RunResult result;
   FILE* pipe = popen(command.c_str(), "r");
@@ -45,7 +45,7 @@ fs::path TempDir() {
 }
 
 TEST(CliInfo, JsonHasTheDocumentedKeys) {
-  const RunResult r = Run("info --json " + kSample);
+  const RunResult r = RunKinemo("info --json " + kSample);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto j = nlohmann::json::parse(r.output);
   for (const char* key : {"format", "layout", "joints", "frames", "rate_hz", "duration_s", "missing", "bones"})
@@ -60,7 +60,7 @@ TEST(CliInfo, JsonHasTheDocumentedKeys) {
 }
 
 TEST(CliInfo, MissingFileExitsWithCode3AndNamesTheFile) {
-  const RunResult r = Run("info /nonexistent/file.csv");
+  const RunResult r = RunKinemo("info /nonexistent/file.csv");
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_NE(r.output.find("/nonexistent/file.csv"), std::string::npos) << r.output;
 }
@@ -68,24 +68,24 @@ TEST(CliInfo, MissingFileExitsWithCode3AndNamesTheFile) {
 TEST(CliInfo, MalformedFileNamesTheLine) {
   const fs::path bad = TempDir() / "bad.csv";
   std::ofstream(bad) << "frame,time_s,a_x,a_y,a_z\n0,0,1,2,3\n1,0.1,1,oops,3\n";
-  const RunResult r = Run("info --layout-file /nonexistent.json " + bad.string());
+  const RunResult r = RunKinemo("info --layout-file /nonexistent.json " + bad.string());
   EXPECT_EQ(r.exit_code, 3) << r.output;
-  const RunResult r2 = Run("info " + bad.string());
+  const RunResult r2 = RunKinemo("info " + bad.string());
   EXPECT_EQ(r2.exit_code, 3) << r2.output;
   EXPECT_NE(r2.output.find("bad.csv:1:"), std::string::npos) << r2.output;  // unknown joint names
 }
 
 TEST(CliUsage, UnknownOptionAndUnknownLayoutExitWithCode2) {
-  EXPECT_EQ(Run("info --no-such-option " + kSample).exit_code, 2);
-  EXPECT_EQ(Run("no-such-command").exit_code, 2);
-  const RunResult r = Run("info --layout no_such_layout " + kSample);
+  EXPECT_EQ(RunKinemo("info --no-such-option " + kSample).exit_code, 2);
+  EXPECT_EQ(RunKinemo("no-such-command").exit_code, 2);
+  const RunResult r = RunKinemo("info --layout no_such_layout " + kSample);
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("unknown skeleton layout 'no_such_layout'"), std::string::npos) << r.output;
 }
 
 TEST(CliConvert, CsvOutputReadsBackWithTheSamePositions) {
   const fs::path out = TempDir() / "converted.csv";
-  const RunResult r = Run("convert " + kSample + " " + out.string());
+  const RunResult r = RunKinemo("convert " + kSample + " " + out.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const kinemo::Motion original = kinemo::io::ReadMotion(kSample);
   const kinemo::Motion converted = kinemo::io::ReadMotion(out);
@@ -97,7 +97,7 @@ TEST(CliConvert, CsvOutputReadsBackWithTheSamePositions) {
 }
 
 TEST(CliConvert, UnwritableFormatIsAClearError) {
-  const RunResult r = Run("convert " + kSample + " " + (TempDir() / "out.unknown_ext").string());
+  const RunResult r = RunKinemo("convert " + kSample + " " + (TempDir() / "out.unknown_ext").string());
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_NE(r.output.find("cannot write this format"), std::string::npos) << r.output;
 }
