@@ -95,7 +95,7 @@ const CommandRegistration kRegistration(81, [](CLI::App& app) -> CommandRunner {
   cmd->add_option("--duration", args->options.step_duration_s, "seconds per step")
       ->check(CLI::Range(0.5, 120.0))
       ->capture_default_str();
-  cmd->add_option("--rate", args->options.frame_rate_hz, "frames per second per session")
+  cmd->add_option("--session-rate", args->options.frame_rate_hz, "frames per second per session")
       ->check(CLI::Range(1.0, 240.0))
       ->capture_default_str();
   cmd->add_option("--max-p99-ms", args->options.max_p99_latency_ms, "pass criterion")

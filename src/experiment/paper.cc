@@ -15,6 +15,7 @@
 #include "kinemo/core/svg_plot.h"
 #include "kinemo/depth/depth_observation.h"
 #include "kinemo/depth/lifting.h"
+#include "kinemo/depth/recording_fit.h"
 #include "kinemo/depth/simulator.h"
 #include "kinemo/eval/action_spec.h"
 #include "kinemo/eval/evaluate.h"
@@ -438,7 +439,13 @@ SectionResult DistanceAngle(Context& ctx) {
   if (ctx.options.reduced)
     test_subjects = std::set<std::string>(subjects.begin() + half,
                                           subjects.begin() + std::min(subjects.size(), half + 1));
-  const fit::FitOptions fit_options = PaperFitOptions();
+  // The core-16 skeleton: extremities such as the head tip are rarely confident once
+  // lifted from a simulated depth image, and the fitter refuses bones it cannot calibrate.
+  fit::FitOptions fit_options = PaperFitOptions();
+  fit_options.skeleton = fit::ModelSkeleton::kCore16;
+  // Lifted joints carry detector x depth confidence, lower than Kinect's; calibrate bone
+  // lengths from the same threshold the depth module's FitRecording uses.
+  fit_options.model.min_confidence = depth::RecordingFitOptions{}.bone_length_min_confidence;
   std::vector<LabelledMotion> fitted_training;
   std::vector<const LabelledMotion*> test;
   for (const auto& r : all) {

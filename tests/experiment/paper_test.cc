@@ -47,10 +47,17 @@ class ReducedPaperRun : public ::testing::Test {
     o.actions_dir = KINEMO_ACTIONS_DIR;
     o.reduced = true;
     o.sections = {"accuracy", "time", "distance", "ablation", "beyond"};
-    result_ = new kinemo::experiment::PaperExperimentResult(kinemo::experiment::RunPaperExperiments(o));
-    result_->command = "kinemo experiment paper --reduced (test)";
-    kinemo::experiment::WritePaperReport(*result_, out_);
+    // An exception here must fail every test, not skip them (gtest skips on a throwing
+    // SetUpTestSuite), so it is recorded and asserted in SetUp.
+    try {
+      result_ = new kinemo::experiment::PaperExperimentResult(kinemo::experiment::RunPaperExperiments(o));
+      result_->command = "kinemo experiment paper --reduced (test)";
+      kinemo::experiment::WritePaperReport(*result_, out_);
+    } catch (const std::exception& e) {
+      setup_error_ = e.what();
+    }
   }
+  void SetUp() override { ASSERT_TRUE(setup_error_.empty()) << setup_error_; }
   static void TearDownTestSuite() {
     delete result_;
     std::error_code ec;
@@ -58,6 +65,7 @@ class ReducedPaperRun : public ::testing::Test {
   }
   static inline fs::path out_;
   static inline kinemo::experiment::PaperExperimentResult* result_ = nullptr;
+  static inline std::string setup_error_;
 };
 
 TEST_F(ReducedPaperRun, WritesTheThreeOutputsAndThePlots) {
