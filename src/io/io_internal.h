@@ -8,12 +8,27 @@
 #include <string_view>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "kinemo/core/error.h"
 #include "kinemo/core/motion.h"
 #include "kinemo/io/motion_io.h"
 
 namespace kinemo::io::internal {
+
+// Parses a JSON document; any failure is a ParseError naming the file (and the byte, for
+// syntax errors). Not only syntax fails: e.g. out_of_range 406 for a number beyond double
+// ("1e999"), which the fuzzers found.
+inline nlohmann::json ParseJsonOrThrow(std::string_view text, const std::string& source_name) {
+  try {
+    return nlohmann::json::parse(text.begin(), text.end());
+  } catch (const nlohmann::json::parse_error& e) {
+    throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
+                     fmt::format("invalid JSON: {}", e.what()));
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
+  }
+}
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 

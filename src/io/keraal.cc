@@ -132,16 +132,7 @@ Motion ParseKeraalVicon(std::string_view text, const std::string& source_name,
 Motion ParseKeraalKeypointJson(std::string_view text, const std::string& source_name,
                                const ReadOptions& options) {
   using nlohmann::json;
-  json root;
-  try {
-    root = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
-                     fmt::format("invalid JSON: {}", e.what()));
-  } catch (const json::exception& e) {
-    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
-    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
-  }
+  json root = internal::ParseJsonOrThrow(text, source_name);
   auto fail = [&](const std::string& what) { throw ParseError(source_name, {}, what); };
   if (!root.is_object() || !root.contains("positions") || !root["positions"].is_object())
     fail("expected {\"positions\": {\"<frame>\": {\"<joint>\": [x, y(, z)]}}}");

@@ -4,20 +4,12 @@
 #include "kinemo/core/error.h"
 #include "kinemo/io/motion_io.h"
 #include "kinemo/io/text.h"
+#include "io_internal.h"
 
 namespace kinemo::io {
 
 LayoutPtr ParseLayoutJson(const std::string& json_text, const std::string& source_name) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
-                     fmt::format("invalid JSON: {}", e.what()));
-  } catch (const nlohmann::json::exception& e) {
-    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
-    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
-  }
+  nlohmann::json j = internal::ParseJsonOrThrow(json_text, source_name);
   auto fail = [&](const std::string& what) { throw ParseError(source_name, {}, what); };
   if (!j.is_object()) fail("expected a JSON object {\"id\", \"joints\", \"parents\"}");
   if (!j.contains("id") || !j["id"].is_string()) fail("\"id\" must be a string");

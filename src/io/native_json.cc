@@ -62,16 +62,7 @@ LayoutPtr LayoutFromJson(const json& j, const std::string& source) {
 
 Motion ParseNativeJson(std::string_view text, const std::string& source_name,
                        const ReadOptions& options) {
-  json root;
-  try {
-    root = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
-                     fmt::format("invalid JSON: {}", e.what()));
-  } catch (const json::exception& e) {
-    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
-    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
-  }
+  json root = internal::ParseJsonOrThrow(text, source_name);
   if (!root.is_object()) Fail(source_name, "expected a JSON object with \"format\": \"kinemo-motion\"");
   if (!root.contains("format") || root["format"] != kNativeJsonFormatName)
     Fail(source_name, fmt::format("\"format\" must be \"{}\"", kNativeJsonFormatName));

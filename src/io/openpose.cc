@@ -76,16 +76,7 @@ bool LooksLikeOpenPoseJson(std::string_view head) {
 
 std::vector<OpenPosePerson> ParseOpenPoseFrame(std::string_view text, const std::string& source_name) {
   using nlohmann::json;
-  json root;
-  try {
-    root = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    throw ParseError(source_name, {0, static_cast<std::int64_t>(e.byte)},
-                     fmt::format("invalid JSON: {}", e.what()));
-  } catch (const json::exception& e) {
-    // Not only syntax: e.g. out_of_range 406 for a number beyond double ("1e999").
-    throw ParseError(source_name, {}, fmt::format("invalid JSON: {}", e.what()));
-  }
+  json root = internal::ParseJsonOrThrow(text, source_name);
   auto fail = [&](const std::string& what) { throw ParseError(source_name, {}, what); };
   if (!root.is_object() || !root.contains("people") || !root["people"].is_array())
     fail("expected an OpenPose frame {\"people\": [{\"pose_keypoints_2d\": [...]}]}");
