@@ -218,7 +218,9 @@ struct FrameFitter::Impl {
     a.setZero(n, n);
     g.setZero(n);
     delta.setZero(n);
-    llt = Eigen::LLT<Eigen::MatrixXd>(n);
+    // Factorising once sizes the workspace and sets info(); copy-assigning
+    // LLT(n) would copy its uninitialised info field (UBSan flags it).
+    llt.compute(Eigen::MatrixXd::Identity(n, n));
     columns.resize(n);
     residual_norms.resize(joints);
   }

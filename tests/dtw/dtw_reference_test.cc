@@ -184,7 +184,8 @@ TEST(DtwEarlyAbandon, AbandonsOnlyWhenTheDistanceExceedsTheBound) {
       EXPECT_FALSE(r.abandoned);
     }
   }
-  EXPECT_GT(abandoned, 50);  // the bound is really used
+  // The bound is really used: over half the cases draw a bound below the truth.
+  EXPECT_GT(abandoned, 50 / kCaseScale);
 }
 
 TEST(DtwPerGroupReference, EachGroupWarpsSeparately) {
