@@ -10,6 +10,7 @@
 
 #include "kinemo/eval/evaluate.h"
 #include "kinemo/eval/features.h"
+#include "kinemo/eval/recognition.h"
 #include "kinemo/eval/template.h"
 #include "kinemo/io/motion_io.h"
 #include "kinemo/signal/filters.h"
@@ -73,6 +74,28 @@ void BM_EvaluateParsedMotion300(benchmark::State& state) {
   state.counters["angles"] = f.tmpl.num_angles();
 }
 BENCHMARK(BM_EvaluateParsedMotion300)->Unit(benchmark::kMicrosecond);
+
+// Exemplar recognition (recognition.h): one bundled recording against the 32 correct and
+// incorrect m07 recordings of s01-s08 as exemplars, with the lower-bound search.
+void BM_ExemplarRecognize(benchmark::State& state) {
+  static const std::vector<Motion> motions = [] {
+    std::vector<Motion> v;
+    for (int s = 1; s <= 8; ++s)
+      for (int e = 1; e <= 2; ++e)
+        for (bool c : {true, false}) v.push_back(Read(s, e, c));
+    return v;
+  }();
+  std::vector<eval::LabelledRecording> exemplars;
+  for (const auto& m : motions) exemplars.push_back({"m07", &m});
+  const eval::ExemplarRecognizer recognizer(exemplars);
+  const Motion query = Read(9, 1, true);
+  for (auto _ : state) {
+    const eval::ExemplarMatch m = recognizer.Recognize(query);
+    benchmark::DoNotOptimize(m.best);
+  }
+  state.counters["exemplars"] = recognizer.size();
+}
+BENCHMARK(BM_ExemplarRecognize)->Unit(benchmark::kMicrosecond);
 
 void BM_AnglesOnly300(benchmark::State& state) {
   const Fixture& f = Get();

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "template_input.h"
 #include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
 #include "kinemo/eval/report.h"
@@ -13,17 +14,15 @@
 namespace kinemo::cli {
 namespace {
 
-struct EvalArgs {
-  std::string file, template_file, report;
-  bool json = false;
+struct EvalArgs : TemplateInputArgs {
+  std::string report;
   bool enforce = false;
-  InputOptions input;
 };
 
 int RunEval(const EvalArgs& args) {
-  const eval::MotionTemplate t = eval::LoadTemplate(args.template_file);
-  const Motion motion = io::ReadMotion(args.file, ToReadOptions(args.input));
-  const eval::Evaluation e = eval::Evaluate(t, motion);
+  const TemplateInput in = LoadTemplateInput(args);
+  const eval::MotionTemplate& t = in.t;
+  const eval::Evaluation e = eval::Evaluate(t, in.motion);
   if (!args.report.empty()) {
     std::ofstream out(args.report);
     if (!out) throw IoError(fmt::format("cannot write report '{}'", args.report));
@@ -62,12 +61,9 @@ int RunEval(const EvalArgs& args) {
 const CommandRegistration kRegistration(40, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<EvalArgs>();
   auto* cmd = app.add_subcommand("eval", "judge one execution against a template: verdict, score, feedback");
-  cmd->add_option("FILE", args->file, "motion file")->required();
-  cmd->add_option("--template", args->template_file, "template JSON (kinemo template build)")->required();
+  AddTemplateInputArgs(cmd, args.get());
   cmd->add_option("--report", args->report, "write a self-contained HTML report with plots");
-  cmd->add_flag("--json", args->json, "machine-readable output");
   cmd->add_flag("--enforce", args->enforce, "exit with code 1 when the verdict is 'not standard'");
-  AddInputOptions(cmd, &args->input);
   return [args] { return RunEval(*args); };
 });
 

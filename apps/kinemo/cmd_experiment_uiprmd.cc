@@ -16,7 +16,8 @@ namespace {
 struct UiPrmdArgs {
   std::string data, actions = "actions", out = "docs/results", name = "eval.md";
   std::string movements;
-  bool generic = false, json = false, no_personal = false, no_recognition = false;
+  bool generic = false, json = false, no_personal = false, no_recognition = false,
+       no_repetitions = false;
 };
 
 int RunUiPrmd(const UiPrmdArgs& args, const std::string& command_line) {
@@ -26,6 +27,7 @@ int RunUiPrmd(const UiPrmdArgs& args, const std::string& command_line) {
   o.force_generic = args.generic;
   o.personal = !args.no_personal;
   o.recognition = !args.no_recognition;
+  o.repetitions = !args.no_repetitions;
   for (size_t p = 0; p < args.movements.size();) {
     size_t c = args.movements.find(',', p);
     if (c == std::string::npos) c = args.movements.size();
@@ -60,6 +62,7 @@ const CommandRegistration kRegistration("experiment", 30, [](CLI::App& app) -> C
   cmd->add_option("--name", args->name, "results file name (default eval.md)");
   cmd->add_flag("--no-personal", args->no_personal, "skip the personal reference protocol");
   cmd->add_flag("--no-recognition", args->no_recognition, "skip recognition");
+  cmd->add_flag("--no-repetitions", args->no_repetitions, "skip repetition counting on concatenated recordings");
   cmd->add_flag("--json", args->json, "print JSON instead of Markdown");
   return [args, cmd] {
     std::string line = "kinemo experiment uiprmd --data " + args->data;
@@ -67,6 +70,7 @@ const CommandRegistration kRegistration("experiment", 30, [](CLI::App& app) -> C
     if (args->generic) line += " --generic";
     if (args->no_personal) line += " --no-personal";
     if (args->no_recognition) line += " --no-recognition";
+    if (args->no_repetitions) line += " --no-repetitions";
     if (args->name != "eval.md") line += " --name " + args->name;
     (void)cmd;
     return RunUiPrmd(*args, line);

@@ -1,34 +1,39 @@
-// kinemo reps FILE --template T.json [--json]: count repetitions and score each.
+// kinemo reps FILE --template T.json [--method cycles|subsequence_dtw] [--json]: count
+// repetitions and score each.
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "template_input.h"
 #include "kinemo/eval/repetitions.h"
 
 namespace kinemo::cli {
 namespace {
 
-struct RepsArgs {
-  std::string file, template_file;
-  bool json = false;
-  InputOptions input;
+struct RepsArgs : TemplateInputArgs {
+  std::string method = "cycles";
 };
 
 int RunReps(const RepsArgs& args) {
-  const eval::MotionTemplate t = eval::LoadTemplate(args.template_file);
-  const Motion motion = io::ReadMotion(args.file, ToReadOptions(args.input));
-  const eval::RepetitionResult r = eval::SegmentRepetitions(t, motion);
+  const TemplateInput in = LoadTemplateInput(args);
+  const eval::MotionTemplate& t = in.t;
+  eval::RepetitionOptions options;
+  options.method = eval::RepetitionMethodFromString(args.method);
+  const eval::RepetitionResult r = eval::SegmentRepetitions(t, in.motion, options);
   if (args.json) {
     nlohmann::json reps = nlohmann::json::array();
     for (const auto& p : r.repetitions)
       reps.push_back({{"start_frame", p.begin_frame}, {"end_frame", p.end_frame}, {"start_s", p.begin_s},
                       {"end_s", p.end_s}, {"score", p.score}, {"threshold", p.threshold},
                       {"verdict", p.standard ? "standard" : "not standard"}, {"feedback", p.feedback}});
-    fmt::print("{}\n", nlohmann::json{{"file", args.file}, {"action", t.spec.id}, {"main_angle", r.main_angle},
+    fmt::print("{}\n", nlohmann::json{{"file", args.file}, {"action", t.spec.id}, {"method", eval::ToString(r.method)},
+                                      {"main_angle", r.main_angle},
                                       {"count", r.count()}, {"repetitions", reps}}
                            .dump(2));
   } else {
-    fmt::print("{}: {} repetitions of {} (segmented on {})\n", args.file, r.count(), t.spec.name, r.main_angle);
+    fmt::print("{}: {} repetitions of {} ({})\n", args.file, r.count(), t.spec.name,
+               r.main_angle.empty() ? std::string("subsequence DTW against the template")
+                                    : "cycles of " + r.main_angle);
     int k = 1;
     for (const auto& p : r.repetitions)
       fmt::print("  #{:<2} {:6.2f}-{:6.2f} s  score {:+.3f} / {:+.3f}  {}{}\n", k++, p.begin_s, p.end_s, p.score,
@@ -41,10 +46,9 @@ int RunReps(const RepsArgs& args) {
 const CommandRegistration kRegistration(42, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<RepsArgs>();
   auto* cmd = app.add_subcommand("reps", "segment a continuous recording into repetitions, count and score each");
-  cmd->add_option("FILE", args->file, "motion file")->required();
-  cmd->add_option("--template", args->template_file, "template JSON")->required();
-  cmd->add_flag("--json", args->json, "machine-readable output");
-  AddInputOptions(cmd, &args->input);
+  AddTemplateInputArgs(cmd, args.get());
+  cmd->add_option("--method", args->method, "cycles (main-angle cycles) or subsequence_dtw (template matches)")
+      ->check(CLI::IsMember({"cycles", "subsequence_dtw"}));
   return [args] { return RunReps(*args); };
 });
 

@@ -39,6 +39,8 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
     throw InvalidArgument("compare: the series was prepared with other angles than the template's");
   const int m = t.num_frames(), num_angles = t.num_angles();
   const Eigen::MatrixXd x = internal::ApplyOffset(t.spec, series.degrees, t.mean_deg);
+  // The execution on the template's branch but without the offset removal (start pose).
+  const Eigen::MatrixXd on_branch = internal::AlignBranches(series.degrees, t.mean_deg);
   Comparison c;
   dtw::DtwOptions path_options = internal::SpecDtwOptions(t.spec, true);
   path_options.dimension_weights = t.alignment_weights;
@@ -74,7 +76,7 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
     c.components(a, kOffset) = z.mean();
     c.components(a, kRom) = (t.rom_mean_deg[a] - rom[a]) / t.rom_std_deg[a];
     c.components(a, kPeak) = z.abs().maxCoeff();
-    c.components(a, kStart) = (series.degrees.col(a).head(start_frames).mean() - t.mean_deg.col(a).head(start_frames).mean()) /
+    c.components(a, kStart) = (on_branch.col(a).head(start_frames).mean() - t.mean_deg.col(a).head(start_frames).mean()) /
                               t.band_deg(0, a);
     c.components(a, kAtPeak) = z[peak_frame];
     auto w = spec_weight.find(t.angles[a]);
@@ -192,6 +194,13 @@ Evaluation EvaluatePrepared(const MotionTemplate& t, const PreparedSeries& serie
     // "short of" / "beyond": relative to the direction the template moves at that point.
     const double moved = t.mean_deg(r.worst_template_frame, a) - t.mean_deg(0, a);
     const double band = t.band_deg(r.worst_template_frame, a);
+    // A tolerance band wider than a quarter turn means correct executions disagree about
+    // where this angle is at that point (e.g. shoulder flexion while the arm passes
+    // through the frontal plane, where the sagittal projection is nearly zero and atan2
+    // turns either way): "N deg short" against it would be noise (scripts/demo.sh printed
+    // "right shoulder flexion 168 deg short" for an abduction).
+    constexpr double kMaxFeedbackBandDeg = 90.0;
+    if (band > kMaxFeedbackBandDeg) continue;
     std::string relation;
     if (std::abs(moved) > band)
       relation = (moved > 0) == (r.worst_deviation_deg > 0) ? "beyond" : "short of";

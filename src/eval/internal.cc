@@ -36,8 +36,49 @@ Eigen::MatrixXd MapOntoTemplateAxis(const Eigen::MatrixXd& execution, const dtw:
   return sum;
 }
 
-Eigen::MatrixXd ApplyOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution,
+namespace {
+double ColumnMedian(const Eigen::MatrixXd& x, int c) {
+  std::vector<double> v(x.col(c).data(), x.col(c).data() + x.rows());
+  return v.empty() ? 0.0 : Median(std::move(v));
+}
+}  // namespace
+
+Eigen::MatrixXd AlignBranchesTo(const Eigen::MatrixXd& execution, const Eigen::RowVectorXd& reference_deg) {
+  KINEMO_CHECK(reference_deg.size() == execution.cols());
+  Eigen::MatrixXd out = execution;
+  for (int c = 0; c < out.cols(); ++c) {
+    const double turns = std::round((reference_deg[c] - ColumnMedian(execution, c)) / 360.0);
+    if (turns != 0.0) out.col(c).array() += 360.0 * turns;
+  }
+  return out;
+}
+
+Eigen::MatrixXd AlignBranches(const Eigen::MatrixXd& execution, const Eigen::MatrixXd& template_mean) {
+  Eigen::RowVectorXd reference(template_mean.cols());
+  for (int c = 0; c < template_mean.cols(); ++c) reference[c] = ColumnMedian(template_mean, c);
+  return AlignBranchesTo(execution, reference);
+}
+
+Eigen::RowVectorXd CircularMeanOfMedians(const std::vector<const Eigen::MatrixXd*>& recordings) {
+  KINEMO_CHECK(!recordings.empty());
+  const int cols = static_cast<int>(recordings.front()->cols());
+  constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+  Eigen::RowVectorXd out(cols);
+  for (int c = 0; c < cols; ++c) {
+    double s = 0, co = 0;
+    for (const auto* x : recordings) {
+      const double m = ColumnMedian(*x, c) * kDegToRad;
+      s += std::sin(m);
+      co += std::cos(m);
+    }
+    out[c] = std::atan2(s, co) / kDegToRad;
+  }
+  return out;
+}
+
+Eigen::MatrixXd ApplyOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution_in,
                             const Eigen::MatrixXd& template_mean) {
+  const Eigen::MatrixXd execution = AlignBranches(execution_in, template_mean);
   if (spec.offset == OffsetMode::kNone) return execution;
   // The starting pose: the first frames (0.1 s at 30 Hz) of both.
   constexpr int kPoseFrames = 3;

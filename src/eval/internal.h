@@ -21,7 +21,21 @@ dtw::DtwOptions SpecDtwOptions(const ActionSpec& spec, bool with_path);
 Eigen::MatrixXd MapOntoTemplateAxis(const Eigen::MatrixXd& execution, const dtw::WarpingPath& path,
                                     int template_frames);
 
-// Applies the spec's offset mode to an execution against a template (both degrees).
+// Planar angles (atan2, features.h) are circular: +179 and -181 are one direction, and
+// which of the two an unwrapped series lands on depends on how it passed the +-180 seam
+// (an angle hovering near +-180 lands on either branch per recording). Before an
+// execution is compared with a template, each column is shifted by the multiple of 360
+// deg that brings its median within 180 deg of the template column's median. Angles
+// between two bones lie in [0, 180], so their shift is always 0.
+Eigen::MatrixXd AlignBranches(const Eigen::MatrixXd& execution, const Eigen::MatrixXd& template_mean);
+// The same with per-column reference values (deg) instead of a template.
+Eigen::MatrixXd AlignBranchesTo(const Eigen::MatrixXd& execution, const Eigen::RowVectorXd& reference_deg);
+// Per column, the circular mean (deg) of the columns' medians over several recordings: the
+// reference that puts every training recording on one branch.
+Eigen::RowVectorXd CircularMeanOfMedians(const std::vector<const Eigen::MatrixXd*>& recordings);
+
+// Applies the spec's offset mode to an execution against a template (both degrees),
+// after AlignBranches.
 Eigen::MatrixXd ApplyOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution,
                             const Eigen::MatrixXd& template_mean);
 

@@ -84,3 +84,106 @@ RecognitionResult Recognize(const std::vector<MotionTemplate>& library, const Mo
 }
 
 }  // namespace kinemo::eval
+
+namespace kinemo::eval {
+
+bool ExemplarOptions::IsValid(std::string* error) const {
+  // LB_Keogh and the band need a few frames; below 8 a repetition's shape is gone.
+  constexpr int kMinResampledFrames = 8;
+  if (resampled_frames < kMinResampledFrames) {
+    if (error) *error = fmt::format("resampled_frames must be >= {}, got {}", kMinResampledFrames, resampled_frames);
+    return false;
+  }
+  if (!(band_fraction > 0 && band_fraction <= 1)) {
+    if (error) *error = fmt::format("band_fraction must be in (0, 1], got {}", band_fraction);
+    return false;
+  }
+  if (!(min_scale_deg > 0) || !std::isfinite(min_scale_deg)) {
+    if (error) *error = "min_scale_deg must be positive and finite";
+    return false;
+  }
+  for (const auto& a : angles)
+    if (!IsKnownAngle(a)) {
+      if (error) *error = fmt::format("unknown angle '{}'", a);
+      return false;
+    }
+  return true;
+}
+
+namespace {
+
+// Linear resampling of the rows of x onto `frames` evenly spaced points spanning it.
+Eigen::MatrixXd ResampleRows(const Eigen::MatrixXd& x, int frames) {
+  Eigen::MatrixXd out(frames, x.cols());
+  const int n = static_cast<int>(x.rows());
+  for (int f = 0; f < frames; ++f) {
+    const double pos = n == 1 ? 0.0 : static_cast<double>(f) * (n - 1) / (frames - 1);
+    const int i = std::min(static_cast<int>(pos), n - 1);
+    const int j = std::min(i + 1, n - 1);
+    const double w = pos - i;
+    out.row(f) = (1.0 - w) * x.row(i) + w * x.row(j);
+  }
+  return out;
+}
+
+}  // namespace
+
+Eigen::MatrixXd ExemplarRecognizer::Unscaled(const Motion& motion) const {
+  ActionSpec spec = ActionSpec::Generic();  // default filter and rate; the angles are ours
+  return ResampleRows(PrepareSeries(motion, spec, angles_).degrees, options_.resampled_frames);
+}
+
+Eigen::MatrixXd ExemplarRecognizer::Describe(const Motion& motion) const {
+  return Unscaled(motion).array().rowwise() * inverse_scale_.array();
+}
+
+ExemplarRecognizer::ExemplarRecognizer(const std::vector<LabelledRecording>& exemplars,
+                                       const ExemplarOptions& options)
+    : options_(options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("exemplar recognition: " + error);
+  if (exemplars.empty()) throw InvalidArgument("exemplar recognition: no exemplar recordings");
+  angles_ = options.angles.empty() ? AngleCatalogueNames() : options.angles;
+  std::vector<Eigen::MatrixXd> series;
+  for (const auto& e : exemplars) {
+    if (e.motion == nullptr) throw InvalidArgument("exemplar recognition: null motion for label '" + e.label + "'");
+    series.push_back(Unscaled(*e.motion));
+    labels_.push_back(e.label);
+  }
+  // Pooled standard deviation per angle over every exemplar frame.
+  const int d = static_cast<int>(angles_.size());
+  Eigen::RowVectorXd sum = Eigen::RowVectorXd::Zero(d), sq = Eigen::RowVectorXd::Zero(d);
+  double count = 0;
+  for (const auto& s : series) {
+    sum += s.colwise().sum();
+    sq += s.array().square().colwise().sum().matrix();
+    count += static_cast<double>(s.rows());
+  }
+  inverse_scale_.resize(d);
+  for (int a = 0; a < d; ++a) {
+    const double mean = sum[a] / count;
+    const double sd = std::sqrt(std::max(0.0, sq[a] / count - mean * mean));
+    inverse_scale_[a] = 1.0 / std::max(sd, options.min_scale_deg);
+  }
+  for (auto& s : series) s = s.array().rowwise() * inverse_scale_.array();
+  library_ = std::make_unique<const dtw::TemplateLibrary>(std::move(series));
+}
+
+ExemplarMatch ExemplarRecognizer::Recognize(const Motion& motion) const {
+  dtw::SearchOptions o;
+  o.dtw.distance = dtw::LocalDistance::kEuclidean;
+  o.dtw.window = dtw::WindowKind::kSakoeChiba;
+  o.dtw.band_fraction = options_.band_fraction;
+  o.k = 1;
+  const Eigen::MatrixXd q = Describe(motion);
+  const dtw::SearchResult r = library_->Search(q, o);
+  ExemplarMatch m;
+  m.search = r.summary;
+  if (r.neighbors.empty()) return m;
+  m.best = r.neighbors.front().index;
+  m.label = labels_[m.best];
+  m.distance = r.neighbors.front().distance;
+  return m;
+}
+
+}  // namespace kinemo::eval

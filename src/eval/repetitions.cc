@@ -7,10 +7,29 @@
 
 #include "internal.h"
 #include "kinemo/core/error.h"
+#include "kinemo/dtw/subsequence.h"
 
 namespace kinemo::eval {
 
+std::string_view ToString(RepetitionMethod method) {
+  switch (method) {
+    case RepetitionMethod::kCycles: return "cycles";
+    case RepetitionMethod::kSubsequenceDtw: return "subsequence_dtw";
+  }
+  return "?";
+}
+
+RepetitionMethod RepetitionMethodFromString(std::string_view name) {
+  if (name == "cycles") return RepetitionMethod::kCycles;
+  if (name == "subsequence_dtw") return RepetitionMethod::kSubsequenceDtw;
+  throw InvalidArgument(fmt::format("unknown repetition method '{}' (known: cycles, subsequence_dtw)", name));
+}
+
 bool RepetitionOptions::IsValid(std::string* error) const {
+  if (!(match_threshold_factor > 0) || !std::isfinite(match_threshold_factor)) {
+    if (error) *error = "match_threshold_factor must be positive and finite";
+    return false;
+  }
   if (!(exit_share >= 0 && exit_share < enter_share && enter_share <= 1.5)) {
     if (error) *error = fmt::format("need 0 <= exit_share < enter_share <= 1.5, got {} and {}", exit_share, enter_share);
     return false;
@@ -22,10 +41,74 @@ bool RepetitionOptions::IsValid(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// Evaluates each segment (frames of the prepared series) of `motion` against the template.
+void ScoreSegments(const MotionTemplate& t, const Motion& motion, const PreparedSeries& s,
+                   const std::vector<std::pair<int, int>>& segments, const RepetitionOptions& options,
+                   RepetitionResult* result) {
+  const int n = s.num_frames();
+  const double scale = static_cast<double>(motion.num_frames() - 1) / std::max(1, n - 1);
+  for (const auto& [begin, end] : segments) {
+    Repetition r;
+    r.begin_frame = static_cast<int>(std::lround(begin * scale));
+    r.end_frame = std::min(motion.num_frames() - 1, static_cast<int>(std::lround(end * scale)));
+    r.begin_s = motion.time_s(r.begin_frame);
+    r.end_s = motion.time_s(r.end_frame);
+    const Evaluation e = Evaluate(t, motion.Slice(r.begin_frame, r.end_frame + 1), options.evaluate);
+    r.score = e.score;
+    r.threshold = e.threshold;
+    r.standard = e.standard;
+    r.feedback = e.feedback;
+    result->repetitions.push_back(std::move(r));
+  }
+}
+
+// Subsequence-DTW segmentation: the k best non-overlapping template matches below the
+// threshold, in time order.
+std::vector<std::pair<int, int>> TemplateMatches(const MotionTemplate& t, const PreparedSeries& s,
+                                                 const RepetitionOptions& options) {
+  dtw::SubsequenceOptions o;
+  o.distance = dtw::LocalDistance::kEuclidean;
+  // The weights of RecognitionDistance (recognition.cc): each angle in units of its
+  // typical band, divided by the number of angles, so D/K is on the recognition scale.
+  o.dimension_weights.resize(t.num_angles());
+  for (int a = 0; a < t.num_angles(); ++a) {
+    const double band = t.band_deg.col(a).mean();
+    o.dimension_weights[a] = 1.0 / (band * band * t.num_angles());
+  }
+  // Ranked by the DP's own sum D, not D/K: stretching a match through the rest frames
+  // between two repetitions adds cheap steps that lower D/K, so ranking by D/K picks
+  // matches straddling two repetitions; D only grows with every extra step. The D/K
+  // threshold is applied afterwards.
+  o.ranking = dtw::MatchRanking::kDistance;
+  const int min_frames = std::max(3, static_cast<int>(options.min_length_share * t.typical_frames));
+  o.min_match_frames = min_frames;
+  o.max_matches = std::max(1, s.num_frames() / min_frames);
+  KINEMO_CHECK_MSG(t.recognition_threshold > 0, "a built template has a positive recognition threshold");
+  const double max_normalized = t.recognition_threshold * options.match_threshold_factor;
+  std::vector<std::pair<int, int>> segments;
+  for (const auto& m : dtw::FindSubsequenceMatches(t.mean_deg, s.degrees, o))
+    if (m.normalized_distance <= max_normalized) segments.push_back({m.begin, m.end});
+  std::sort(segments.begin(), segments.end());
+  return segments;
+}
+
+}  // namespace
+
 RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motion, const RepetitionOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("repetitions: " + error);
   const PreparedSeries s = PrepareSeries(motion, t.spec, t.angles);
+  if (options.method == RepetitionMethod::kSubsequenceDtw) {
+    RepetitionResult result;
+    result.method = RepetitionMethod::kSubsequenceDtw;
+    if (t.recognition_threshold <= 0)
+      throw InvalidArgument("repetitions: the template has no recognition threshold (built by an older version?); "
+                            "rebuild it or use the cycles method");
+    ScoreSegments(t, motion, s, TemplateMatches(t, s, options), options, &result);
+    return result;
+  }
   // Main angle: largest template range among the angles driving the path.
   Eigen::VectorXd rom = internal::RangeOfMotion(t.mean_deg);
   for (int a = 0; a < rom.size(); ++a)
@@ -59,7 +142,7 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
     }
   }
   if (inside) cycles.push_back({up, n - 1});  // the recording ends inside a repetition
-  const double scale = static_cast<double>(motion.num_frames() - 1) / std::max(1, n - 1);
+  std::vector<std::pair<int, int>> segments;  // prepared frames, inclusive
   int previous_end = 0;
   for (size_t c = 0; c < cycles.size(); ++c) {
     // Bounds: the lowest point between the previous repetition and this up crossing,
@@ -75,18 +158,9 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
     }
     previous_end = end;
     if (end - begin + 1 < std::max(min_length, 3)) continue;
-    Repetition r;
-    r.begin_frame = static_cast<int>(std::lround(begin * scale));
-    r.end_frame = std::min(motion.num_frames() - 1, static_cast<int>(std::lround(end * scale)));
-    r.begin_s = motion.time_s(r.begin_frame);
-    r.end_s = motion.time_s(r.end_frame);
-    const Evaluation e = Evaluate(t, motion.Slice(r.begin_frame, r.end_frame + 1), options.evaluate);
-    r.score = e.score;
-    r.threshold = e.threshold;
-    r.standard = e.standard;
-    r.feedback = e.feedback;
-    result.repetitions.push_back(std::move(r));
+    segments.push_back({begin, end});
   }
+  ScoreSegments(t, motion, s, segments, options, &result);
   return result;
 }
 

@@ -75,9 +75,18 @@ CoreBuild BuildCore(const std::vector<const TrainingRecording*>& correct, const 
   const int num_angles = correct.front()->series.degrees.cols();
   const auto& tb = spec.template_build;
   CoreBuild out;
+  // Every recording on one branch of its circular angles (internal::AlignBranches), so
+  // that averaging never mixes +179 and -181 deg.
+  std::vector<Eigen::MatrixXd> xs;
+  {
+    std::vector<const Eigen::MatrixXd*> raw;
+    for (const auto* r : correct) raw.push_back(&r->series.degrees);
+    const Eigen::RowVectorXd reference = internal::CircularMeanOfMedians(raw);
+    for (const auto* r : correct) xs.push_back(internal::AlignBranchesTo(r->series.degrees, reference));
+  }
   // Primary angles: the ones that move most in correct executions set the phase.
   Eigen::MatrixXd roms(correct.size(), num_angles);
-  for (size_t r = 0; r < correct.size(); ++r) roms.row(r) = internal::RangeOfMotion(correct[r]->series.degrees).transpose();
+  for (size_t r = 0; r < correct.size(); ++r) roms.row(r) = internal::RangeOfMotion(xs[r]).transpose();
   Eigen::VectorXd median_rom(num_angles);
   for (int a = 0; a < num_angles; ++a) median_rom[a] = Median(std::vector<double>(roms.col(a).data(), roms.col(a).data() + roms.rows()));
   const double max_rom = median_rom.maxCoeff();
@@ -96,15 +105,19 @@ CoreBuild BuildCore(const std::vector<const TrainingRecording*>& correct, const 
   Eigen::MatrixXd pair = Eigen::MatrixXd::Zero(n, n);
   for (int a = 0; a < n; ++a)
     for (int b = a + 1; b < n; ++b) {
-      const auto r = dtw::Dtw(correct[a]->series.degrees, correct[b]->series.degrees, distance_options);
+      const auto r = dtw::Dtw(xs[a], xs[b], distance_options);
       pair(a, b) = pair(b, a) = r.normalized_distance;
     }
   int medoid = 0;
   pair.rowwise().sum().minCoeff(&medoid);
-  Eigen::MatrixXd tmpl = correct[medoid]->series.degrees;
+  Eigen::MatrixXd tmpl = xs[medoid];
 
   // Outlier rejection against the initial template (METHOD.md step 6).
-  out.distances.assign(pair.row(medoid).data(), pair.row(medoid).data() + n);
+  // pair is symmetric; take the medoid's column, which is contiguous in Eigen's
+  // column-major storage (row(medoid).data() walks down column 0 instead, which is what an
+  // earlier version did: it rejected arbitrary recordings and kept real outliers).
+  const Eigen::VectorXd to_medoid = pair.col(medoid);
+  out.distances.assign(to_medoid.data(), to_medoid.data() + n);
   std::vector<double> others;
   for (int r = 0; r < n; ++r)
     if (r != medoid) others.push_back(out.distances[r]);
@@ -121,7 +134,7 @@ CoreBuild BuildCore(const std::vector<const TrainingRecording*>& correct, const 
       out.rejected_sources.push_back(correct[r]->source);
       continue;
     }
-    accepted.push_back(&correct[r]->series.degrees);
+    accepted.push_back(&xs[r]);
     lengths.push_back(static_cast<double>(correct[r]->series.num_frames()));
   }
   out.accepted = static_cast<int>(accepted.size());
@@ -502,12 +515,15 @@ MotionTemplate BuildTemplate(const std::vector<TrainingRecording>& recordings, c
     std::vector<double> d;
     for (const auto& r : recordings)
       if (r.correct) d.push_back(RecognitionDistance(template_for(r.subject), r.series));
-    double mean = 0, var = 0;
-    for (double v : d) mean += v;
-    mean /= d.size();
-    for (double v : d) var += (v - mean) * (v - mean);
+    // Robust "3 sigma": median + 3 x (MAD x 1.4826). The mean and sd were used before;
+    // a few correct recordings far from the template (tracking glitches, an angle on
+    // another branch) inflated the sd so much that the m07 threshold (14.1) accepted deep
+    // squats (distance ~3.2, correct abductions ~1-2).
     constexpr double kRecognitionSigma = 3.0;
-    t.recognition_threshold = mean + kRecognitionSigma * std::sqrt(var / std::max<size_t>(1, d.size() - 1));
+    const double med = Median(d);
+    std::vector<double> dev;
+    for (double v : d) dev.push_back(std::abs(v - med));
+    t.recognition_threshold = med + kRecognitionSigma * std::max(Median(dev) * kMadToSigma, 1e-9);
   }
   const auto candidates = CandidateFeatures(t);
   const bool separation = spec.threshold.method == ThresholdMethod::kSeparation && incorrect > 0;

@@ -12,6 +12,7 @@
 #include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
 #include "kinemo/eval/recognition.h"
+#include "kinemo/eval/repetitions.h"
 #include "kinemo/eval/template.h"
 #include "kinemo/io/motion_io.h"
 
@@ -184,6 +185,31 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
           }
         }
       }
+      if (options.repetitions) {
+        // The test subject's correct recordings back to back, in repetition order.
+        std::vector<const Recording*> reps;
+        for (const auto* r : mine)
+          if (r->subject == test && r->correct) reps.push_back(r);
+        std::sort(reps.begin(), reps.end(), [](auto* a, auto* b) { return a->repetition < b->repetition; });
+        if (!reps.empty()) {
+          Motion all(reps.front()->motion.layout_ptr(), reps.front()->motion.rate_hz());
+          for (const auto* r : reps)
+            for (int f = 0; f < r->motion.num_frames(); ++f)
+              all.AppendFrame(r->motion.frame(f), r->motion.frame_confidences(f));
+          const int truth = static_cast<int>(reps.size());
+          for (auto [method, stats] : {std::pair{RepetitionMethod::kCycles, &mr.reps_cycles},
+                                       std::pair{RepetitionMethod::kSubsequenceDtw, &mr.reps_subsequence}}) {
+            RepetitionOptions ro;
+            ro.method = method;
+            const int counted = SegmentRepetitions(t, all, ro).count();
+            ++stats->trials;
+            stats->exact += counted == truth;
+            stats->truth_total += truth;
+            stats->counted_total += counted;
+            stats->abs_error_sum += std::abs(counted - truth);
+          }
+        }
+      }
       fold_templates[movement][test] = t;
     }
     mr.mean_evaluation_ms = evaluations ? eval_ms / evaluations : 0.0;
@@ -194,12 +220,27 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
   }
 
   if (options.recognition && movements.size() >= 2) {
-    auto& rec = result.recognition;
-    rec.labels = movements;
-    const int nm = static_cast<int>(movements.size());
-    rec.confusion = Eigen::MatrixXi::Zero(nm, nm);
     std::set<std::string> subjects;
     for (const auto& r : recordings) subjects.insert(r.subject);
+    const auto start = [&](RecognitionExperimentResult* rec, const std::string& method) {
+      rec->method = method;
+      rec->labels = movements;
+      const int nm = static_cast<int>(movements.size());
+      rec->confusion = Eigen::MatrixXi::Zero(nm, nm);
+    };
+    const auto count = [&](RecognitionExperimentResult* rec, const Recording& r, int predicted) {
+      const auto truth = std::find(movements.begin(), movements.end(), r.movement) - movements.begin();
+      rec->confusion(truth, predicted)++;
+      if (r.correct) {
+        ++rec->correct_only_total;
+        rec->correct_only_hits += predicted == truth;
+      }
+    };
+    auto& rec = result.recognition;
+    start(&rec, "nearest fold template (one per movement), no rejection");
+    auto& ex = result.exemplar_recognition;
+    start(&ex, "1-nearest-neighbour over every training subject's correct recordings (exemplar recognition), no rejection");
+    const int nm = static_cast<int>(movements.size());
     for (const auto& s : subjects) {
       std::vector<MotionTemplate> library;
       std::vector<int> label_of;
@@ -210,21 +251,25 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
         label_of.push_back(k);
       }
       if (library.size() < 2) continue;
+      // Exemplars: the training subjects' correct recordings, labelled by movement.
+      std::vector<LabelledRecording> exemplars;
+      for (const auto& r : recordings)
+        if (r.subject != s && r.correct) exemplars.push_back({r.movement, &r.motion});
+      const ExemplarRecognizer exemplar(exemplars);
       RecognitionOptions ro;
       ro.rejection_factor = 0;  // forced choice, as the paper's recognition rate
       for (const auto& r : recordings) {
         if (r.subject != s) continue;
-        const auto truth = std::find(movements.begin(), movements.end(), r.movement) - movements.begin();
         const RecognitionResult rr = Recognize(library, r.motion, ro);
-        const int predicted = label_of[rr.best];
-        rec.confusion(truth, predicted)++;
-        if (r.correct) {
-          ++rec.correct_only_total;
-          rec.correct_only_hits += predicted == truth;
-        }
+        count(&rec, r, label_of[rr.best]);
+        const ExemplarMatch em = exemplar.Recognize(r.motion);
+        count(&ex, r, static_cast<int>(std::find(movements.begin(), movements.end(), em.label) - movements.begin()));
       }
     }
-    say(fmt::format("recognition: {:.3f} (correct recordings only {:.3f})", rec.accuracy(), rec.correct_only_accuracy()));
+    say(fmt::format("recognition, nearest template: {:.3f} (correct recordings only {:.3f})", rec.accuracy(),
+                    rec.correct_only_accuracy()));
+    say(fmt::format("recognition, exemplars (1-NN): {:.3f} (correct recordings only {:.3f})", ex.accuracy(),
+                    ex.correct_only_accuracy()));
   }
   return result;
 }
@@ -258,19 +303,34 @@ std::string UiPrmdResultsMarkdown(const UiPrmdExperimentResult& r) {
     md += fmt::format("| {} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} |\n", m.movement, m.personal.total(),
                       m.personal.accuracy(), m.personal.balanced_accuracy(), m.personal.sensitivity(),
                       m.personal.specificity());
-  const auto& rec = r.recognition;
-  if (!rec.labels.empty()) {
-    md += fmt::format("\n## Recognition ({}-way, nearest fold template, no rejection)\n\n", rec.labels.size());
-    md += fmt::format("All recordings: **{:.3f}**; correct recordings only: **{:.3f}** ({} recordings).\n\n",
-                      rec.accuracy(), rec.correct_only_accuracy(), rec.correct_only_total);
+  bool any_reps = false;
+  for (const auto& m : r.movements) any_reps = any_reps || m.reps_cycles.trials > 0;
+  if (any_reps) {
+    md += "\n## Repetition counting (concatenated real recordings)\n\n";
+    md += "Per fold, the test subject's correct recordings of the movement are concatenated in repetition order "
+          "(ground truth = how many were concatenated) and counted against the fold template: `cycles` = the "
+          "main angle's hysteresis cycles, `subsequence_dtw` = k best non-overlapping subsequence-DTW matches of "
+          "the template below its threshold (`kinemo reps --method`).\n\n";
+    md += "| movement | method | trials | exact count | mean abs error | counted / true |\n|---|---|---|---|---|---|\n";
+    for (const auto& m : r.movements)
+      for (const auto& [name, st] : {std::pair{"cycles", &m.reps_cycles}, std::pair{"subsequence_dtw", &m.reps_subsequence}})
+        md += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} | {} / {} |\n", m.movement, name, st->trials,
+                          st->exact_rate(), st->mean_abs_error(), st->counted_total, st->truth_total);
+  }
+  for (const auto* rec : {&r.recognition, &r.exemplar_recognition}) {
+    if (rec->labels.empty()) continue;
+    md += fmt::format("\n## Recognition ({}-way): {}\n\n", rec->labels.size(), rec->method);
+    md += fmt::format("All recordings (correct and incorrect executions): **{:.3f}**; correct recordings only: "
+                      "**{:.3f}** ({} recordings).\n\n",
+                      rec->accuracy(), rec->correct_only_accuracy(), rec->correct_only_total);
     md += "| true \\ recognised |";
-    for (const auto& l : rec.labels) md += " " + l + " |";
+    for (const auto& l : rec->labels) md += " " + l + " |";
     md += "\n|---|";
-    for (size_t k = 0; k < rec.labels.size(); ++k) md += "---|";
+    for (size_t k = 0; k < rec->labels.size(); ++k) md += "---|";
     md += "\n";
-    for (size_t i = 0; i < rec.labels.size(); ++i) {
-      md += "| " + rec.labels[i] + " |";
-      for (size_t j = 0; j < rec.labels.size(); ++j) md += fmt::format(" {} |", rec.confusion(i, j));
+    for (size_t i = 0; i < rec->labels.size(); ++i) {
+      md += "| " + rec->labels[i] + " |";
+      for (size_t j = 0; j < rec->labels.size(); ++j) md += fmt::format(" {} |", rec->confusion(i, j));
       md += "\n";
     }
   }
@@ -295,6 +355,10 @@ std::string UiPrmdResultsJson(const UiPrmdExperimentResult& r) {
                 {"accuracy", c.accuracy()}, {"balanced_accuracy", c.balanced_accuracy()},
                 {"sensitivity", c.sensitivity()}, {"specificity", c.specificity()}};
   };
+  auto reps = [](const RepetitionCountStats& s) {
+    return json{{"trials", s.trials}, {"exact", s.exact}, {"truth_total", s.truth_total},
+                {"counted_total", s.counted_total}, {"mean_abs_error", s.mean_abs_error()}};
+  };
   json j;
   j["command"] = r.command;
   j["movements"] = json::array();
@@ -303,18 +367,20 @@ std::string UiPrmdResultsJson(const UiPrmdExperimentResult& r) {
                               {"subjects", m.subjects}, {"correct", m.correct_recordings},
                               {"incorrect", m.incorrect_recordings}, {"cross_subject", counts(m.cross_subject)},
                               {"personal", counts(m.personal)}, {"mean_evaluation_ms", m.mean_evaluation_ms},
-                              {"build_s", m.build_s}, {"selected_features_first_fold", m.selected_features_first_fold}});
-  const auto& rec = r.recognition;
-  if (!rec.labels.empty()) {
+                              {"build_s", m.build_s}, {"selected_features_first_fold", m.selected_features_first_fold},
+                              {"repetitions", {{"cycles", reps(m.reps_cycles)}, {"subsequence_dtw", reps(m.reps_subsequence)}}}});
+  const auto recognition_json = [](const RecognitionExperimentResult& rec) {
     json conf = json::array();
     for (int i = 0; i < rec.confusion.rows(); ++i) {
       json row = json::array();
       for (int k = 0; k < rec.confusion.cols(); ++k) row.push_back(rec.confusion(i, k));
       conf.push_back(row);
     }
-    j["recognition"] = {{"labels", rec.labels}, {"confusion", conf}, {"accuracy", rec.accuracy()},
-                        {"correct_only_accuracy", rec.correct_only_accuracy()}};
-  }
+    return json{{"method", rec.method}, {"labels", rec.labels}, {"confusion", conf}, {"accuracy", rec.accuracy()},
+                {"correct_only_accuracy", rec.correct_only_accuracy()}};
+  };
+  if (!r.recognition.labels.empty()) j["recognition"] = recognition_json(r.recognition);
+  if (!r.exemplar_recognition.labels.empty()) j["exemplar_recognition"] = recognition_json(r.exemplar_recognition);
   return j.dump(2);
 }
 

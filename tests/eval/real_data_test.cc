@@ -7,6 +7,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
 #include "kinemo/eval/recognition.h"
 #include "kinemo/eval/repetitions.h"
@@ -100,14 +101,16 @@ Motion Concatenate(const std::vector<Motion>& parts) {
 
 // KNOWN FAILING (see the eval report): the cycle segmentation finds 3 of 6 repetitions
 // (adjacent repetitions of one subject merge). Disabled, not deleted, until fixed.
-TEST(RealData, DISABLED_CountsConcatenatedRepetitions) {
+void ExpectSixConcatenatedRepetitions(RepetitionMethod method) {
+  RepetitionOptions options;
+  options.method = method;
   for (const char* movement : {"m01", "m07"}) {
     std::vector<Motion> parts;
     for (int s = 8; s <= 10; ++s)
       for (int e = 1; e <= 2; ++e) parts.push_back(Read(movement, s, e, true));
     const Motion all = Concatenate(parts);
-    const RepetitionResult r = SegmentRepetitions(TemplateFor(movement), all);
-    EXPECT_EQ(r.count(), 6) << movement << " segmented on " << r.main_angle;
+    const RepetitionResult r = SegmentRepetitions(TemplateFor(movement), all, options);
+    EXPECT_EQ(r.count(), 6) << movement << " by " << ToString(method) << " " << r.main_angle;
     // Each segment lies around one recording: its midpoint falls inside the k-th part.
     int offset = 0;
     for (int k = 0; k < std::min(r.count(), 6); ++k) {
@@ -117,6 +120,55 @@ TEST(RealData, DISABLED_CountsConcatenatedRepetitions) {
       offset += parts[k].num_frames();
     }
   }
+}
+
+TEST(RealData, CountsConcatenatedRepetitionsBySubsequenceDtw) {
+  ExpectSixConcatenatedRepetitions(RepetitionMethod::kSubsequenceDtw);
+}
+
+TEST(RealData, DISABLED_CountsConcatenatedRepetitionsByCycles) {
+  ExpectSixConcatenatedRepetitions(RepetitionMethod::kCycles);
+}
+
+TEST(RealData, ExemplarRecognitionOfHeldOutSubjects) {
+  // Exemplars: subjects s01-s07, e01-e02, correct only; queries: s08-s10, correct and
+  // incorrect. Both movements are in the library, so every answer must be right.
+  std::vector<Motion> motions;
+  std::vector<std::string> labels;
+  for (const char* movement : {"m01", "m07"})
+    for (int s = 1; s <= 7; ++s)
+      for (int e = 1; e <= 2; ++e) {
+        motions.push_back(Read(movement, s, e, true));
+        labels.push_back(movement);
+      }
+  std::vector<LabelledRecording> exemplars;
+  for (size_t k = 0; k < motions.size(); ++k) exemplars.push_back({labels[k], &motions[k]});
+  const ExemplarRecognizer recognizer(exemplars);
+  EXPECT_EQ(recognizer.size(), 28);
+  int pruned = 0;
+  for (const char* movement : {"m01", "m07"})
+    for (int s = 8; s <= 10; ++s)
+      for (int e = 1; e <= 2; ++e)
+        for (bool correct : {true, false}) {
+          const ExemplarMatch m = recognizer.Recognize(Read(movement, s, e, correct));
+          EXPECT_EQ(m.label, movement) << movement << " s" << s << " e" << e << (correct ? "" : " inc");
+          EXPECT_EQ(labels[m.best], m.label);
+          pruned += m.search.num_templates - m.search.full_dtw;
+        }
+  // The lower-bound cascade must prune something over 24 queries x 28 exemplars.
+  EXPECT_GT(pruned, 0);
+}
+
+TEST(RealData, ExemplarRecognizerRejectsBadInput) {
+  EXPECT_THROW(ExemplarRecognizer({}), InvalidArgument);
+  const Motion m = Read("m01", 1, 1, true);
+  ExemplarOptions o;
+  o.resampled_frames = 2;
+  EXPECT_THROW(ExemplarRecognizer({{"m01", &m}}, o), InvalidArgument);
+  o = {};
+  o.angles = {"no_such_angle"};
+  EXPECT_THROW(ExemplarRecognizer({{"m01", &m}}, o), InvalidArgument);
+  EXPECT_THROW(ExemplarRecognizer({{"m01", nullptr}}), InvalidArgument);
 }
 
 TEST(RealData, ReportIsSelfContainedHtmlWithPlots) {

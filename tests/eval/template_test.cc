@@ -1,4 +1,5 @@
 // Template building and scoring on synthetic angle series with a known answer.
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -70,8 +71,10 @@ TEST_P(TemplateBuild, RecoversKnownTemplateFromShiftedStretchedCopies) {
   EXPECT_TRUE((t.band_deg.array() >= t.spec.template_build.min_band_deg).all());
 }
 
-// KNOWN FAILING for DBA (see the eval report): the low-amplitude outlier is not rejected.
-TEST_P(TemplateBuild, DISABLED_RejectsAnOutlierRecording) {
+// Failed before the fix: the distances to the medoid were read from a row pointer of a
+// column-major matrix (column 0 from the medoid's row on), so an arbitrary recording was
+// rejected and the outlier kept.
+TEST_P(TemplateBuild, RejectsAnOutlierRecording) {
   std::mt19937 rng(11);
   std::vector<TrainingRecording> recs;
   for (int k = 0; k < 10; ++k) recs.push_back({Execution(60, 2, 1.0, &rng), true, "s01", fmt::format("e{:02d}", k), "ok"});
@@ -80,6 +83,11 @@ TEST_P(TemplateBuild, DISABLED_RejectsAnOutlierRecording) {
   BuildTemplate(recs, TwoAngleSpec(GetParam()), &summary);
   EXPECT_EQ(summary.rejected, 1);
   EXPECT_THAT(summary.rejected_sources, testing::ElementsAre("outlier"));
+  // The distance reported for each recording is its own (the outlier is the farthest).
+  ASSERT_EQ(summary.distances_to_initial.size(), 11u);
+  EXPECT_EQ(std::max_element(summary.distances_to_initial.begin(), summary.distances_to_initial.end()) -
+                summary.distances_to_initial.begin(),
+            10);
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, TemplateBuild, testing::Values(TemplateMethod::kDba, TemplateMethod::kBlend));
@@ -162,6 +170,34 @@ TEST(ActionSpecJson, ParsesDefaultsAndRejectsUnknownAngle) {
               testing::ThrowsMessage<ParseError>(testing::HasSubstr("unknown angle 'tail_wag'")));
   EXPECT_THAT([] { ParseActionSpecJson(R"({"id": "x", "angles": ["trunk_flexion"], "filter": {"kind": "butterworth", "cutoff_hz": 20}})", "x.json"); },
               testing::ThrowsMessage<ParseError>(testing::HasSubstr("cutoff")));
+}
+
+// A planar (atan2) angle that moves across +-180 deg: unwrapping each recording on its own
+// leaves it on either branch (features.h re-centres each series' median into [-180,
+// 180)), so half the recordings read 100..180 deg and half -260..-180 deg for one and the
+// same movement. Before branch alignment the template averaged the two branches and
+// feedback reported ~180 deg deviations ("168 deg short of the template") for a perfect
+// execution (scripts/demo.sh showed one).
+TEST(Score, PlanarAngleOnTheOtherBranchIsTheSameMovement) {
+  std::mt19937 rng(5);
+  const auto on_branch = [&](int k, double turns) {
+    PreparedSeries s = Execution(60 + k, 2, 1.0, &rng);
+    s.degrees.col(0).array() += 100.0 + 360.0 * turns;  // 100 .. 180 deg (or -260 .. -180)
+    return s;
+  };
+  std::vector<TrainingRecording> recs;
+  for (int k = 0; k < 8; ++k)
+    recs.push_back({on_branch(k, k % 2 == 0 ? 0.0 : -1.0), true, fmt::format("s{:02d}", k % 4), fmt::format("e{:02d}", k), ""});
+  const MotionTemplate t = BuildTemplate(recs, TwoAngleSpec(TemplateMethod::kDba));
+  // One branch throughout: the template's range is the movement's 80 deg, not ~360.
+  EXPECT_NEAR(t.rom_mean_deg[0], 80.0 * 0.98, 5.0);
+  EXPECT_LT(t.mean_deg.col(0).maxCoeff() - t.mean_deg.col(0).minCoeff(), 100.0);
+  for (double turns : {0.0, -1.0, 1.0}) {
+    const Evaluation e = EvaluatePrepared(t, on_branch(3, turns));
+    for (const auto& a : e.angles) EXPECT_LT(std::abs(a.worst_deviation_deg), 15.0) << a.angle << " turns " << turns;
+    for (const auto& f : e.feedback) EXPECT_THAT(f, testing::Not(testing::HasSubstr("short of"))) << turns;
+    EXPECT_TRUE(e.standard) << turns;
+  }
 }
 
 TEST(BuildTemplate, NeedsTwoCorrectRecordings) {

@@ -2,10 +2,12 @@
 // with a rejection option ("none of these").
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "kinemo/core/motion.h"
+#include "kinemo/dtw/search.h"
 #include "kinemo/eval/template.h"
 
 namespace kinemo::eval {
@@ -46,5 +48,69 @@ struct RecognitionResult {
 // Throws InvalidArgument for an empty library.
 RecognitionResult Recognize(const std::vector<MotionTemplate>& library, const Motion& motion,
                             const RecognitionOptions& options = {});
+
+// ---------------------------------------------------------------------------------------
+// Exemplar recognition: the nearest *recording* over every labelled training recording
+// (1-nearest-neighbour), with the dtw module's exact lower-bound search
+// (dtw::TemplateLibrary: LB_Kim, LB_Keogh, early abandoning).
+//
+// Why, beside Recognize(): one template per action compares each action on its own angle
+// list, with its own offset removal and tolerance bands, so distances of different
+// templates are not on one scale, and an averaged template lies between performers. On
+// UI-PRMD (../shared/data/BASELINES.md) 1-NN over all training recordings recognised
+// 0.93-0.97 against 0.81-0.84 for one template per movement. Here every exemplar and query
+// is described by the same angles, resampled to a common length (so the DTW sums D of
+// different exemplars are comparable and the search can rank by D), each angle divided by
+// its pooled standard deviation over the exemplars (training statistics only). No offset
+// is removed: absolute posture (e.g. the plane an arm is raised in) is what tells
+// similar movements apart.
+struct ExemplarOptions {
+  // Shared angle list; empty = every catalogue angle (AngleCatalogueNames()).
+  std::vector<std::string> angles;
+  // Every series is resampled (linear) to this many frames. 64 keeps a 1-5 s repetition's
+  // shape at 30 Hz (UI-PRMD repetitions are 28-179 frames) and makes search ~4x cheaper.
+  int resampled_frames = 64;
+  // Sakoe-Chiba band as a fraction of the length (the action specs' default, 0.25).
+  double band_fraction = 0.25;
+  // Angle scale floor (deg): an angle that barely moves in any exemplar is not blown up
+  // into noise. 1 deg is below Kinect's joint-angle noise.
+  double min_scale_deg = 1.0;
+  bool IsValid(std::string* error) const;
+};
+
+struct LabelledRecording {
+  std::string label;  // e.g. the action id
+  const Motion* motion = nullptr;
+};
+
+struct ExemplarMatch {
+  int best = -1;            // exemplar index
+  std::string label;        // its label
+  double distance = 0;      // DTW distance D over the scaled, resampled angles
+  dtw::SearchSummary search;  // how much the lower bounds pruned
+};
+
+class ExemplarRecognizer {
+ public:
+  // Prepares every exemplar (angles, default filter, resampling) and the angle scales.
+  // Throws InvalidArgument with no exemplars, invalid options or a null motion.
+  ExemplarRecognizer(const std::vector<LabelledRecording>& exemplars, const ExemplarOptions& options = {});
+
+  ExemplarMatch Recognize(const Motion& motion) const;
+  int size() const { return library_->size(); }
+  const std::vector<std::string>& angles() const { return angles_; }
+
+  // The scaled, resampled series of `motion` as the search compares it (for tests).
+  Eigen::MatrixXd Describe(const Motion& motion) const;
+
+ private:
+  Eigen::MatrixXd Unscaled(const Motion& motion) const;
+
+  ExemplarOptions options_;
+  std::vector<std::string> angles_;
+  std::vector<std::string> labels_;
+  Eigen::RowVectorXd inverse_scale_;
+  std::unique_ptr<const dtw::TemplateLibrary> library_;  // holds a mutex: not movable
+};
 
 }  // namespace kinemo::eval

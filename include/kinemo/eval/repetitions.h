@@ -7,9 +7,19 @@
 // returns below `exit_share` of it (hysteresis, so noise near a threshold does not count
 // twice); its bounds are the local rest minima around the peak. Each segment is then
 // evaluated against the template (evaluate.h).
+//
+// Alternative (RepetitionMethod::kSubsequenceDtw): subsequence DTW of the whole template
+// against the recording (dtw/subsequence.h, k best non-overlapping matches), every angle
+// in units of the template's tolerance band; a match counts when its D/K is below the
+// template's recognition threshold (RecognitionDistance scale) times
+// `match_threshold_factor`. It does not depend on one angle returning to a common rest
+// level, which is where the cycle detector merges adjacent repetitions of people whose
+// rest posture differs. `kinemo experiment uiprmd` measures both on concatenated real
+// recordings.
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "kinemo/core/motion.h"
@@ -18,7 +28,15 @@
 
 namespace kinemo::eval {
 
+enum class RepetitionMethod {
+  kCycles,          // main-angle hysteresis cycles
+  kSubsequenceDtw,  // template matches by subsequence DTW
+};
+std::string_view ToString(RepetitionMethod method);              // "cycles", "subsequence_dtw"
+RepetitionMethod RepetitionMethodFromString(std::string_view name);  // throws InvalidArgument
+
 struct RepetitionOptions {
+  RepetitionMethod method = RepetitionMethod::kCycles;
   // Hysteresis levels as shares of the template's main-angle range of motion above the
   // recording's rest level (its 5th percentile). 0.5 / 0.25: a repetition must reach at
   // least half the template's range; a partial movement below that is not counted.
@@ -27,6 +45,11 @@ struct RepetitionOptions {
   // Segments shorter than this share of the template's typical length are ignored
   // (a twitch, not a repetition).
   double min_length_share = 0.3;
+  // kSubsequenceDtw: a match is a repetition when its D/K <= recognition_threshold times
+  // this. 1.5: the recognition threshold is mean + 3 sd of whole correct recordings with
+  // their starting pose aligned (ApplyOffset); a match inside a continuous recording gets
+  // no such alignment, so it is allowed half as much again.
+  double match_threshold_factor = 1.5;
   EvaluateOptions evaluate;
   bool IsValid(std::string* error) const;
 };
@@ -41,7 +64,8 @@ struct Repetition {
 
 struct RepetitionResult {
   std::vector<Repetition> repetitions;
-  std::string main_angle;
+  RepetitionMethod method = RepetitionMethod::kCycles;
+  std::string main_angle;  // the cycles method's angle; empty for kSubsequenceDtw
   int count() const { return static_cast<int>(repetitions.size()); }
 };
 

@@ -11,7 +11,12 @@
 //    correct and all incorrect repetitions are judged with the personal model (itself
 //    calibrated by simulating personal references on the training subjects).
 //  - recognition: the test subject's recordings against the library of every movement's
-//    fold template (nearest template, no rejection), confusion matrix.
+//    fold template (nearest template, no rejection), confusion matrix; and the same
+//    recordings by exemplar recognition (recognition.h: 1-nearest-neighbour over every
+//    training subject's correct recording of every movement, no rejection).
+//  - repetition counting: per fold, the test subject's correct recordings of a movement
+//    concatenated in repetition order (ground truth = how many), counted against the fold
+//    template by each RepetitionMethod (repetitions.h).
 #pragma once
 
 #include <filesystem>
@@ -42,6 +47,7 @@ struct UiPrmdExperimentOptions {
   std::function<void(ActionSpec*)> adjust_spec;
   bool personal = true;
   bool recognition = true;
+  bool repetitions = true;
   bool IsValid(std::string* error) const;
 };
 
@@ -57,6 +63,16 @@ struct BinaryCounts {
   double balanced_accuracy() const { return 0.5 * (sensitivity() + specificity()); }
 };
 
+struct RepetitionCountStats {
+  int trials = 0;         // concatenated recordings counted
+  int exact = 0;          // counted exactly
+  int truth_total = 0;    // repetitions concatenated, over all trials
+  int abs_error_sum = 0;  // sum of |counted - truth|
+  int counted_total = 0;
+  double exact_rate() const { return trials ? static_cast<double>(exact) / trials : 0.0; }
+  double mean_abs_error() const { return trials ? static_cast<double>(abs_error_sum) / trials : 0.0; }
+};
+
 struct MovementResult {
   std::string movement;
   std::string spec_id;
@@ -67,9 +83,11 @@ struct MovementResult {
   std::vector<std::string> selected_features_first_fold;
   double mean_evaluation_ms = 0;  // from parsed motion to verdict
   double build_s = 0;             // time to build and calibrate all fold templates
+  RepetitionCountStats reps_cycles, reps_subsequence;
 };
 
 struct RecognitionExperimentResult {
+  std::string method;  // how the library was formed, for the report
   std::vector<std::string> labels;
   Eigen::MatrixXi confusion;  // rows = true movement, cols = recognised
   int correct_only_hits = 0, correct_only_total = 0;
@@ -79,7 +97,8 @@ struct RecognitionExperimentResult {
 
 struct UiPrmdExperimentResult {
   std::vector<MovementResult> movements;
-  RecognitionExperimentResult recognition;
+  RecognitionExperimentResult recognition;           // nearest fold template per movement
+  RecognitionExperimentResult exemplar_recognition;  // 1-NN over training recordings
   std::string command;  // how to rerun, filled by the caller
 };
 
