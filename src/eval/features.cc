@@ -171,6 +171,34 @@ std::vector<AngleDef> BuildCatalogue() {
                     if (!f) return std::nullopt;
                     return PlanarAngle(q[CJ::kHead] - q[CJ::kNeck], f->up, f->forward, m);
                   }});
+  // Plane of elevation (ISB recommendation, Wu et al., J Biomech 38:981, 2005: the
+  // humerus' elevation plane): where the raised upper arm points in the thorax's
+  // transverse plane. It is what tells shoulder abduction (frontal plane) from scaption
+  // (30-45 deg forward of it) apart; shoulder_flexion cannot, because it is undefined
+  // when the arm lies in the frontal plane. Undefined (missing) while the arm hangs.
+  // Appended after the older angles so their catalogue order stays as it was.
+  for (int side = 0; side < 2; ++side) {
+    const bool left = side == 0;
+    const CJ shoulder = left ? CJ::kLeftShoulder : CJ::kRightShoulder;
+    const CJ elbow = left ? CJ::kLeftElbow : CJ::kRightElbow;
+    const double outward = left ? -1.0 : 1.0;
+    defs.push_back({{std::string(left ? "left" : "right") + "_shoulder_plane_of_elevation",
+                     "upper arm direction in the thorax transverse plane; 0 = sideways (abduction plane), "
+                     "+90 = forward (flexion plane); missing while the arm is elevated less than 30 deg",
+                     {CJ::kPelvis, CJ::kNeck, CJ::kLeftShoulder, CJ::kRightShoulder, elbow}},
+                    [=](const CorePose& q, double m) -> std::optional<double> {
+                      auto f = Thorax(q, m);
+                      if (!f) return std::nullopt;
+                      const Eigen::Vector3d v = q[elbow] - q[shoulder];
+                      // Below 30 deg of elevation the transverse projection is shorter than
+                      // half the arm (sin 30), and a 1-2 cm Kinect joint error swings its
+                      // direction by tens of degrees.
+                      constexpr double kMinElevationSine = 0.5;
+                      const Eigen::Vector3d horizontal = v - v.dot(f->up) * f->up;
+                      if (horizontal.norm() < kMinElevationSine * v.norm()) return std::nullopt;
+                      return PlanarAngle(v, outward * f->right, f->forward, m);
+                    }});
+  }
   return defs;
 }
 

@@ -88,7 +88,10 @@ std::vector<std::pair<int, int>> TemplateMatches(const MotionTemplate& t, const 
   KINEMO_CHECK_MSG(t.recognition_threshold > 0, "a built template has a positive recognition threshold");
   const double max_normalized = t.recognition_threshold * options.match_threshold_factor;
   std::vector<std::pair<int, int>> segments;
-  for (const auto& m : dtw::FindSubsequenceMatches(t.mean_deg, s.degrees, o))
+  // On the template's branch of every circular angle (internal::AlignBranches): the
+  // whole recording was unwrapped as one series, so its branch is its own.
+  const Eigen::MatrixXd x = internal::AlignBranches(s.degrees, t.mean_deg);
+  for (const auto& m : dtw::FindSubsequenceMatches(t.mean_deg, x, o))
     if (m.normalized_distance <= max_normalized) segments.push_back({m.begin, m.end});
   std::sort(segments.begin(), segments.end());
   return segments;

@@ -118,14 +118,19 @@ CoreBuild BuildCore(const std::vector<const TrainingRecording*>& correct, const 
   // earlier version did: it rejected arbitrary recordings and kept real outliers).
   const Eigen::VectorXd to_medoid = pair.col(medoid);
   out.distances.assign(to_medoid.data(), to_medoid.data() + n);
+  // The median/MAD rule runs on log distances: DTW distances between people are positive
+  // and right-skewed, and on the linear scale the rule rejected 6 of 14 correct m07
+  // recordings of seven subjects (everyone who moves a little differently), leaving a
+  // template too narrow for new people.
+  constexpr double kMinDistance = 1e-12;  // log guard for identical recordings
   std::vector<double> others;
   for (int r = 0; r < n; ++r)
-    if (r != medoid) others.push_back(out.distances[r]);
+    if (r != medoid) others.push_back(std::log(std::max(out.distances[r], kMinDistance)));
   const double med = Median(others);
   std::vector<double> dev;
   for (double d : others) dev.push_back(std::abs(d - med));
   const double mad = Median(dev) * kMadToSigma;
-  out.rejection_threshold = med + tb.outlier_mad_factor * std::max(mad, 1e-9);
+  out.rejection_threshold = std::exp(med + tb.outlier_mad_factor * std::max(mad, 1e-9));
   std::vector<const Eigen::MatrixXd*> accepted;
   std::vector<double> lengths;
   for (int r = 0; r < n; ++r) {

@@ -92,6 +92,22 @@ TEST(ComputeAngles, ShoulderAbductionIsInTheFrontalPlaneWithSign) {
   EXPECT_NEAR(AngleOf(q, "left_shoulder_abduction"), -45.0, kTolDeg);
 }
 
+TEST(ComputeAngles, ShoulderPlaneOfElevationSeparatesAbductionFromScaption) {
+  Pose q = StandingPose();
+  const Eigen::Vector3d shoulder(0.2, 1.5, 0);  // left shoulder; outward = +X, forward = +Z
+  for (double plane_deg : {0.0, 30.0, 90.0}) {
+    const double p = plane_deg * M_PI / 180.0;
+    q[CoreJoint::kLeftElbow] = shoulder + 0.3 * Eigen::Vector3d(std::cos(p), 0, std::sin(p));  // horizontal
+    EXPECT_NEAR(AngleOf(q, "left_shoulder_plane_of_elevation"), plane_deg, kTolDeg);
+  }
+  // Arm hanging (elevation 0, and 20 deg): undefined, reported missing.
+  q[CoreJoint::kLeftElbow] = shoulder + Eigen::Vector3d(0, -0.3, 0);
+  EXPECT_TRUE(std::isnan(AngleOf(q, "left_shoulder_plane_of_elevation")));
+  const double e = 20.0 * M_PI / 180.0;
+  q[CoreJoint::kLeftElbow] = shoulder + 0.3 * Eigen::Vector3d(std::sin(e), -std::cos(e), 0);
+  EXPECT_TRUE(std::isnan(AngleOf(q, "left_shoulder_plane_of_elevation")));
+}
+
 TEST(ComputeAngles, ShoulderFlexionForwardAndOverheadDoesNotWrap) {
   // Right arm swinging forward and up to overhead: 0 -> 90 -> 180 deg of flexion, then a
   // little beyond; the series must be continuous (no jump to -180).
@@ -168,7 +184,14 @@ TEST(AngleCatalogue, EveryNameIsComputableOnTheCoreLayout) {
   const auto names = AngleCatalogueNames();
   EXPECT_GE(names.size(), 18u);
   const AngleSeries s = ComputeAngles(m, names);
-  EXPECT_TRUE(s.degrees.allFinite());
+  // Every angle but the plane of elevation, which is undefined with the arms hanging.
+  for (int a = 0; a < s.num_angles(); ++a) {
+    if (names[a].find("plane_of_elevation") != std::string::npos) {
+      EXPECT_FALSE(std::isfinite(s.degrees(0, a))) << names[a];
+      continue;
+    }
+    EXPECT_TRUE(std::isfinite(s.degrees(0, a))) << names[a];
+  }
 }
 
 }  // namespace

@@ -80,9 +80,10 @@ TEST(RealData, RecognizesHeldOutRecordings) {
   EXPECT_EQ(right, total);
 }
 
-// KNOWN FAILING (see the eval report): the m01 recording is not rejected by the m07
-// template's recognition threshold. Disabled, not deleted, until fixed.
-TEST(RealData, DISABLED_RejectsAMovementOutsideTheLibrary) {
+// Failed while the recognition threshold was mean + 3 sd of the correct training
+// distances: a few far correct recordings inflated the sd (m07 threshold 14.1 against
+// squat distances ~3.2); now median + 3 robust sd (template.cc).
+TEST(RealData, RejectsAMovementOutsideTheLibrary) {
   const std::vector<MotionTemplate> library = {TemplateFor("m07")};
   const RecognitionResult r = Recognize(library, Read("m01", 9, 1, true));
   EXPECT_EQ(r.best, -1);
@@ -99,8 +100,8 @@ Motion Concatenate(const std::vector<Motion>& parts) {
   return out;
 }
 
-// KNOWN FAILING (see the eval report): the cycle segmentation finds 3 of 6 repetitions
-// (adjacent repetitions of one subject merge). Disabled, not deleted, until fixed.
+// Six held-out correct recordings back to back (s08-s10, e01-e02): six repetitions, each
+// segment centred inside its own recording.
 void ExpectSixConcatenatedRepetitions(RepetitionMethod method) {
   RepetitionOptions options;
   options.method = method;
@@ -126,6 +127,10 @@ TEST(RealData, CountsConcatenatedRepetitionsBySubsequenceDtw) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kSubsequenceDtw);
 }
 
+// KNOWN FAILING: the main-angle cycle detector finds 3 of 6 (adjacent repetitions merge;
+// it takes one rest level for the whole recording, the 5th percentile, and people's rest
+// postures differ). Kept disabled, not deleted; subsequence DTW above is the method that
+// passes, and `kinemo experiment uiprmd` measures both.
 TEST(RealData, DISABLED_CountsConcatenatedRepetitionsByCycles) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kCycles);
 }
