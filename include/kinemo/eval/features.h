@@ -57,6 +57,9 @@ struct AngleInfo {
 //   trunk_lateral_lean              trunk vs world vertical in the pelvis frontal plane; + = to the right
 //   trunk_rotation                  shoulder line vs hip line about the trunk axis
 //   neck_flexion                    neck->head vs trunk up in the sagittal plane; + = forward
+//   {left,right}_shoulder_plane_of_elevation  raised upper arm's direction in the thorax
+//                                   transverse plane; 0 = sideways, +90 = forward; missing
+//                                   below 30 deg of elevation
 // Also accepted: "angle:<a>,<b>,<c>" with core joint names = the angle at b between a and c.
 const std::vector<AngleInfo>& AngleCatalogue();
 // Names of AngleCatalogue() in order.

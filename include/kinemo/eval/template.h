@@ -48,7 +48,8 @@ struct MotionTemplate {
   Eigen::VectorXd alignment_weights; // per angle, for the shared (dependent) warping path
   double typical_frames = 0;         // median length of the accepted recordings
   // Recognition (recognition.h): a recording farther than this (RecognitionDistance) is
-  // "not this action". mean + 3 sd of correct training recordings' distances.
+  // "not this action". Median + 3 robust sd (1.4826 MAD) of the correct training
+  // recordings' distances, each against a template built without its subject.
   double recognition_threshold = 0;
   ScoreModel model;                  // cross-subject score
   ScoreModel personal_model;         // score for personal references (see Personalize)
