@@ -34,6 +34,12 @@ struct ExperimentArgs {
   std::string results = "docs/results/fit.md";
   int uiprmd_files = 40;
   int cold_start_frames = 12;
+  // The first tune_files CMU recordings (sorted by name) choose the weights (section 2);
+  // the others give the reported accuracy (section 1), so the defaults are not fitted to
+  // the numbers they are judged by.
+  int tune_files = 1;
+  // Sections 1-2 only (quick iteration on the fit itself).
+  bool cmu_only = false;
 };
 
 struct Quality {
@@ -161,55 +167,90 @@ int RunExperiment(const ExperimentArgs& args) {
     raws.push_back(fit::CorruptMotion(truth, c));
     truths.push_back(truth);
   }
-  auto run_all = [&](const fit::FitOptions& options, double* mpjpe, double* jitter, double* cv,
-                     double* frame_us, double* iterations, int* cold) {
+  const int tune = std::min<int>(args.tune_files, static_cast<int>(truths.size()) - 1);
+  std::vector<std::size_t> tune_set, test_set, all_set;
+  for (std::size_t k = 0; k < truths.size(); ++k) {
+    (static_cast<int>(k) < tune ? tune_set : test_set).push_back(k);
+    all_set.push_back(k);
+  }
+  auto names = [&](const std::vector<std::size_t>& set) {
+    std::string out;
+    for (std::size_t k : set)
+      out += (out.empty() ? "" : ", ") + bvh_files[k].filename().string();
+    return out;
+  };
+  auto run_all = [&](const std::vector<std::size_t>& set, const fit::FitOptions& options,
+                     double* mpjpe, double* jitter, double* cv, double* frame_us,
+                     double* iterations, int* cold) {
     double e = 0, j = 0, v = 0, t = 0, it = 0;
     int cs = 0;
-    for (std::size_t k = 0; k < truths.size(); ++k) {
+    for (std::size_t k : set) {
       const fit::FitResult r = fit::FitMotion(raws[k], options);
       const Quality q = Evaluate(r, &truths[k], raws[k]);
       e += q.mpjpe_m, j += q.jitter, v += q.cv, t += q.median_frame_us, it += q.mean_iterations;
       cs += q.cold_starts;
     }
-    const double n = static_cast<double>(truths.size());
+    const double n = static_cast<double>(set.size());
     *mpjpe = e / n, *jitter = j / n, *cv = v / n, *frame_us = t / n, *iterations = it / n, *cold = cs;
   };
-  double raw_e = 0, raw_j = 0, raw_cv = 0, truth_j = 0;
-  int frames_total = 0;
-  for (std::size_t k = 0; k < truths.size(); ++k) {
-    raw_e += fit::MeanJointError(raws[k], truths[k]);
-    raw_j += fit::MeanJointAcceleration(raws[k]);
-    raw_cv += fit::MeanBoneLengthCv(raws[k]);
-    truth_j += fit::MeanJointAcceleration(truths[k]);
-    frames_total += truths[k].num_frames();
-  }
-  const double nf = static_cast<double>(truths.size());
-  raw_e /= nf, raw_j /= nf, raw_cv /= nf, truth_j /= nf;
-  md << "| | MPJPE (mm) | ratio to raw | bone-length CV | jitter (m/s^2) | median frame (us) | "
-        "LM iterations/frame | cold starts |\n|---|---|---|---|---|---|---|---|\n";
-  md << fmt::format("| truth | 0 | | 0 | {:.2f} | | | |\n", truth_j);
-  md << fmt::format("| raw (corrupted) | {:.1f} | 1 | {:.4f} | {:.2f} | | | |\n", raw_e * 1e3, raw_cv,
-                    raw_j);
-  for (fit::FitMode mode : {fit::FitMode::kOnline, fit::FitMode::kBatch}) {
+  struct Variant {
+    std::string label;
+    fit::FitOptions options;
+  };
+  std::vector<Variant> variants;
+  {
     fit::FitOptions o;
-    o.mode = mode;
-    double e, j, v, t, it;
-    int cs;
-    run_all(o, &e, &j, &v, &t, &it, &cs);
-    md << fmt::format("| fit, {} | {:.1f} | {:.3f} | {:.1e} | {:.2f} | {:.1f} | {:.2f} | {} |\n",
-                      fit::ToString(mode), e * 1e3, e / raw_e, v, j, t, it, cs);
+    variants.push_back({"fit, online", o});
+    o.mode = fit::FitMode::kBatch;
+    o.batch_solver = fit::BatchSolver::kBlockCoordinateDescent;
+    variants.push_back({"fit, batch (block descent, 4 sweeps)", o});
+    o.batch_solver = fit::BatchSolver::kJointLm;
+    variants.push_back({"fit, batch (joint LM, the default)", o});
   }
-  md << fmt::format("\n{} frames in {} recordings. Target: MPJPE of the fit <= 0.35 x raw.\n\n",
-                    frames_total, truths.size());
+  for (const auto* set : {&test_set, &all_set}) {
+    double raw_e = 0, raw_j = 0, raw_cv = 0, truth_j = 0;
+    int frames_total = 0;
+    for (std::size_t k : *set) {
+      raw_e += fit::MeanJointError(raws[k], truths[k]);
+      raw_j += fit::MeanJointAcceleration(raws[k]);
+      raw_cv += fit::MeanBoneLengthCv(raws[k]);
+      truth_j += fit::MeanJointAcceleration(truths[k]);
+      frames_total += truths[k].num_frames();
+    }
+    const double nf = static_cast<double>(set->size());
+    raw_e /= nf, raw_j /= nf, raw_cv /= nf, truth_j /= nf;
+    md << fmt::format("### {}: {} ({} frames)\n\n",
+                      set == &test_set ? "Held-out recordings (the reported numbers)"
+                                       : "All recordings (tuning clip included, for comparison)",
+                      names(*set), frames_total);
+    md << "| | MPJPE (mm) | ratio to raw | bone-length CV | jitter (m/s^2) | median frame (us) | "
+          "LM iterations/frame | cold starts |\n|---|---|---|---|---|---|---|---|\n";
+    md << fmt::format("| truth | 0 | | 0 | {:.2f} | | | |\n", truth_j);
+    md << fmt::format("| raw (corrupted) | {:.1f} | 1 | {:.4f} | {:.2f} | | | |\n", raw_e * 1e3,
+                      raw_cv, raw_j);
+    for (const Variant& variant : variants) {
+      double e, j, v, t, it;
+      int cs;
+      run_all(*set, variant.options, &e, &j, &v, &t, &it, &cs);
+      md << fmt::format("| {} | {:.1f} | {:.3f} | {:.1e} | {:.2f} | {:.1f} | {:.2f} | {} |\n",
+                        variant.label, e * 1e3, e / raw_e, v, j, t, it, cs);
+    }
+    md << "\n";
+  }
+  md << "Target: MPJPE of the fit <= 0.35 x raw. Batch rows: median frame time is that of the "
+        "online pass plus the frame's share of the batch refinement (block descent) or the "
+        "online pass only (joint LM, whose time is per recording, not per frame).\n\n";
 
   // ---- 2. Weights ----
-  md << "## 2. Weights (online mode, same data): the experiment behind the defaults\n\n"
+  md << "## 2. Weights: the experiment behind the defaults\n\n"
+     << "On the tuning recording(s) only: " << names(tune_set)
+     << ". Online mode unless the row says batch.\n\n"
      << "| setting | MPJPE (mm) | jitter (m/s^2) | median frame (us) | LM iterations/frame |\n"
         "|---|---|---|---|---|\n";
   auto sweep_row = [&](const std::string& label, const fit::FitOptions& o) {
     double e, j, v, t, it;
     int cs;
-    run_all(o, &e, &j, &v, &t, &it, &cs);
+    run_all(tune_set, o, &e, &j, &v, &t, &it, &cs);
     md << fmt::format("| {} | {:.1f} | {:.2f} | {:.1f} | {:.2f} |\n", label, e * 1e3, j, t, it);
   };
   for (double w : {0.0, 0.003, 0.01, 0.03, 0.1, 0.3}) {
@@ -241,8 +282,35 @@ int RunExperiment(const ExperimentArgs& args) {
     o.function_tolerance = tol;
     sweep_row(fmt::format("function_tolerance {}", tol), o);
   }
+  for (fit::FitMode mode : {fit::FitMode::kOnline, fit::FitMode::kBatch})
+    for (int rounds : {0, 1, 2}) {
+      fit::FitOptions o;
+      o.mode = mode;
+      o.bone_length_refinements = rounds;
+      sweep_row(fmt::format("{}bone_length_refinements {}",
+                            mode == fit::FitMode::kBatch ? "batch: " : "", rounds), o);
+    }
+  // Batch (joint LM): velocity and acceleration weights of the whole-recording energy
+  // (translation weights 10x the angle weights, as above).
+  for (double v : {0.003, 0.01, 0.03})
+    for (double acc : {0.0, 0.1, 0.3, 1.0, 3.0}) {
+      fit::FitOptions o;
+      o.mode = fit::FitMode::kBatch;
+      o.smoothness_weight = v;
+      o.translation_smoothness_weight = 10 * v;
+      o.acceleration_weight = acc;
+      o.translation_acceleration_weight = 10 * acc;
+      sweep_row(fmt::format("batch: smoothness_weight {}, acceleration_weight {}", v, acc), o);
+    }
   md << "\n";
 
+  if (args.cmu_only) {
+    std::ofstream out(args.results);
+    out << md.str();
+    if (!out) throw IoError(fmt::format("cannot write {}", args.results));
+    fmt::print("{}", md.str());
+    return kExitOk;
+  }
   // ---- 3. Cold start over body yaw ----
   md << "## 3. Cold start over body yaw 0-180 deg\n\n"
      << fmt::format(
@@ -251,21 +319,37 @@ int RunExperiment(const ExperimentArgs& args) {
             "recording's corrupted frames. Success (the right minimum found): mean joint error "
             "of the cold-start fit to the truth at most {:.0f} mm above that of the online "
             "tracking fit of the same corrupted sequence at that frame. Time: median per cold "
-            "start (single thread, on a machine shared with other jobs).\n\n",
-            args.cold_start_frames, kColdStartMarginM * 1e3)
-     << "| strategy | success | median error (mm) | median time (us) | failures at yaw (deg) |\n"
-        "|---|---|---|---|---|\n";
+            "start (single thread, on a machine shared with other jobs).\n\n"
+            "Two success criteria. (a) \"vs tracking\": the above, the criterion of earlier "
+            "runs; it also counts frames where the right minimum of the single-frame energy is "
+            "itself more than {:.0f} mm worse than the tracking fit, which has the previous "
+            "frames to lean on (heavily corrupted frames), so it mixes the global stage's "
+            "failures with the single-frame energy's. (b) \"right basin\": the cold-start "
+            "fit within {:.0f} mm mean joint distance of the single-frame minimum reached by "
+            "LM from the tracking fit's pose (same energy, same tolerances): whether the global "
+            "stage found the right minimum, which is what it is for.\n\n",
+            args.cold_start_frames, kColdStartMarginM * 1e3, kColdStartMarginM * 1e3,
+            kColdStartMarginM * 1e3)
+     << "| strategy | success (a) vs tracking | success (b) right basin | median error (mm) | "
+        "median time (us) | failures (a) at yaw (deg) | failures (b) at yaw (deg) |\n"
+        "|---|---|---|---|---|---|---|\n";
   for (auto strategy : {fit::ColdStartStrategy::kZeroPose, fit::ColdStartStrategy::kYawStarts,
                         fit::ColdStartStrategy::kTorsoAlignment,
                         fit::ColdStartStrategy::kPsoRootRotation, fit::ColdStartStrategy::kLmPso}) {
-    int success = 0, total = 0;
+    int success = 0, basin_success = 0, total = 0;
     std::vector<double> errors, times;
-    std::map<int, int> failures;
+    std::map<int, int> failures, basin_failures;
     for (std::size_t k = 0; k < truths.size(); ++k) {
       auto model = std::make_shared<const fit::KinematicModel>(fit::BuildKinematicModel(raws[k]));
       fit::FitOptions o;
       o.cold_start = strategy;
       fit::FrameFitter fitter(model, o);
+      // The single-frame minimum next to the truth: LM from the tracking fit's pose, on the
+      // same single-frame energy as the cold start, run to the cold-start tolerance.
+      fit::FitOptions ro = o;
+      ro.max_iterations = ro.max_cold_start_iterations;
+      ro.function_tolerance = ro.cold_start_function_tolerance;
+      fit::FrameFitter reference_fitter(model, ro);
       for (int yaw_deg = 0; yaw_deg <= 180; yaw_deg += 10) {
         const Motion yawed = Yawed(truths[k], yaw_deg * kPi / 180);
         fit::CorruptionOptions c = corruption;
@@ -278,29 +362,40 @@ int RunExperiment(const ExperimentArgs& args) {
           const Eigen::VectorXd conf = noisy.frame_confidences(f);
           const auto& s = fitter.ColdStart({&obs, &conf, nullptr});
           times.push_back(s.time_s);
-          fit::FkResult fk;
+          fit::FkResult fk, reference_fk;
           fit::ForwardKinematics(*model, fitter.pose(), &fk);
-          double e = 0;
-          for (int j = 0; j < yawed.num_joints(); ++j) e += (fk.position[j] - yawed.position(f, j)).norm();
-          e /= yawed.num_joints();
-          double reference = 0;
-          for (int j = 0; j < yawed.num_joints(); ++j)
+          reference_fitter.FitFrom(tracked.poses[f], {&obs, &conf, nullptr}, nullptr, 0.0);
+          fit::ForwardKinematics(*model, reference_fitter.pose(), &reference_fk);
+          double e = 0, reference = 0, to_basin = 0;
+          for (int j = 0; j < yawed.num_joints(); ++j) {
+            e += (fk.position[j] - yawed.position(f, j)).norm();
             reference += (tracked.fitted.position(f, j) - yawed.position(f, j)).norm();
+            to_basin += (fk.position[j] - reference_fk.position[j]).norm();
+          }
+          e /= yawed.num_joints();
           reference /= yawed.num_joints();
+          to_basin /= yawed.num_joints();
           errors.push_back(e);
           ++total;
           if (e <= reference + kColdStartMarginM) ++success;
           else ++failures[yaw_deg];
+          if (to_basin <= kColdStartMarginM) ++basin_success;
+          else ++basin_failures[yaw_deg];
         }
       }
     }
     std::sort(errors.begin(), errors.end());
     std::sort(times.begin(), times.end());
-    std::string fail_list;
-    for (auto [yaw, count] : failures) fail_list += fmt::format("{}{} (x{})", fail_list.empty() ? "" : ", ", yaw, count);
-    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {} |\n", fit::ToString(strategy),
-                      100.0 * success / total, success, total, errors[errors.size() / 2] * 1e3,
-                      times[times.size() / 2] * 1e6, fail_list.empty() ? "none" : fail_list);
+    auto list = [](const std::map<int, int>& f) {
+      std::string out;
+      for (auto [yaw, count] : f) out += fmt::format("{}{} (x{})", out.empty() ? "" : ", ", yaw, count);
+      return out.empty() ? std::string("none") : out;
+    };
+    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {} | {} |\n",
+                      fit::ToString(strategy), 100.0 * success / total, success, total,
+                      100.0 * basin_success / total, basin_success, total,
+                      errors[errors.size() / 2] * 1e3, times[times.size() / 2] * 1e6,
+                      list(failures), list(basin_failures));
   }
   md << "\n";
 
@@ -388,6 +483,10 @@ const CommandRegistration kRegistration("experiment", 40, [](CLI::App& app) -> C
   cmd->add_option("--out", args->out, "folder for images");
   cmd->add_option("--results", args->results, "markdown report to write");
   cmd->add_option("--uiprmd-files", args->uiprmd_files, "UI-PRMD recordings to fit")->check(CLI::PositiveNumber);
+  cmd->add_option("--tune-files", args->tune_files,
+                  "CMU recordings (first by name) that choose the weights; the rest are reported")
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--cmu-only", args->cmu_only, "sections 1-2 only (accuracy and weights)");
   cmd->add_option("--cold-start-frames", args->cold_start_frames, "frames per recording and yaw")
       ->check(CLI::PositiveNumber);
   return [args] { return RunExperiment(*args); };

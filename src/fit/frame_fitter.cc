@@ -96,6 +96,17 @@ FitMode FitModeFromString(std::string_view name) {
   throw InvalidArgument(fmt::format("unknown fit mode '{}' (known: online, batch)", name));
 }
 
+std::string_view ToString(BatchSolver solver) {
+  return solver == BatchSolver::kJointLm ? "joint_lm" : "block_descent";
+}
+
+BatchSolver BatchSolverFromString(std::string_view name) {
+  if (name == "joint_lm") return BatchSolver::kJointLm;
+  if (name == "block_descent") return BatchSolver::kBlockCoordinateDescent;
+  throw InvalidArgument(
+      fmt::format("unknown batch solver '{}' (known: joint_lm, block_descent)", name));
+}
+
 std::string_view ToString(ModelSkeleton skeleton) {
   switch (skeleton) {
     case ModelSkeleton::kAuto: return "auto";
@@ -164,6 +175,20 @@ bool FitOptions::IsValid(std::string* error) const {
                             pso_swarm_size, pso_generations, lm_pso_rounds));
   if (!positive(pso_translation_range_m))
     return fail(fmt::format("pso_translation_range_m must be > 0, got {}", pso_translation_range_m));
+  if (!non_negative(acceleration_weight))
+    return fail(fmt::format("acceleration_weight must be >= 0, got {}", acceleration_weight));
+  if (!non_negative(translation_acceleration_weight))
+    return fail(fmt::format("translation_acceleration_weight must be >= 0, got {}",
+                            translation_acceleration_weight));
+  if (batch_max_iterations < 0 || batch_max_iterations > 10000)
+    return fail(fmt::format("batch_max_iterations must be in [0, 10000], got {}",
+                            batch_max_iterations));
+  if (!non_negative(batch_function_tolerance))
+    return fail(fmt::format("batch_function_tolerance must be >= 0, got {}",
+                            batch_function_tolerance));
+  if (bone_length_refinements < 0 || bone_length_refinements > 10)
+    return fail(fmt::format("bone_length_refinements must be in [0, 10], got {}",
+                            bone_length_refinements));
   if (batch_sweeps < 0 || batch_sweeps > 1000)
     return fail(fmt::format("batch_sweeps must be in [0, 1000], got {}", batch_sweeps));
   std::string model_error;
@@ -733,6 +758,22 @@ const FrameFitSummary& FrameFitter::ColdStart(const FrameObservation& observatio
   }
   m.Finish(start, &m.summary);
   return m.summary;
+}
+
+double FrameFitter::DataTerms(const Pose& pose, const FrameObservation& observation,
+                              Eigen::MatrixXd* h, Eigen::VectorXd* g, FrameFitSummary* residuals) {
+  Impl& m = *impl_;
+  // The spare FK buffer: fk[current] stays the fitter's own pose.
+  FkResult& work = m.fk[1 - m.current];
+  ForwardKinematics(*m.model, pose, &work);
+  const double energy = m.Energy(pose, work, observation, nullptr, 0.0);
+  if (h && g) {
+    m.BuildSystem(pose, work, observation, nullptr, 0.0);
+    *h = m.h;
+    *g = m.g;
+  }
+  if (residuals) m.Residuals(work, observation, residuals);
+  return energy;
 }
 
 const Pose& FrameFitter::pose() const { return impl_->pose; }

@@ -255,6 +255,14 @@ TEST(FitOptions, InvalidOptionsAreRejectedWithTheFieldName) {
   EXPECT_THAT([] { ColdStartStrategyFromString("pso"); },
               ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("torso_alignment")));
   EXPECT_EQ(FitModeFromString("batch"), FitMode::kBatch);
+  EXPECT_EQ(BatchSolverFromString("block_descent"), BatchSolver::kBlockCoordinateDescent);
+  EXPECT_THAT([] { BatchSolverFromString("ceres"); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("joint_lm")));
+  FitOptions bad;
+  bad.acceleration_weight = -1;
+  error.clear();
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("acceleration_weight"));
 }
 
 TEST(FitMotion, BoneLengthsAreConstantAfterTheFit) {
@@ -313,6 +321,78 @@ TEST(FitMotion, BatchIsSmootherThanOnline) {
   const double j_batch = jitter(FitMotion(noisy, batch).fitted);
   EXPECT_LT(j_online, jitter(noisy));
   EXPECT_LT(j_batch, j_online);
+}
+
+// A still pose seen through 2 cm noise for `frames` frames at 30 Hz.
+Motion NoisyStillMotion(const KinematicModel& model, const Pose& base, int frames,
+                        std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  Motion noisy(model.layout_ptr(), 30);
+  for (int f = 0; f < frames; ++f) {
+    Eigen::Matrix3Xd p = testing::Positions(model, base);
+    for (int j = 0; j < p.cols(); ++j)
+      for (int k = 0; k < 3; ++k) p(k, j) += noise(rng);
+    noisy.AppendFrame(p);
+  }
+  return noisy;
+}
+
+double MeanDistance(const Motion& a, const Eigen::Matrix3Xd& b) {
+  double sum = 0;
+  for (int f = 0; f < a.num_frames(); ++f)
+    sum += (Eigen::Matrix3Xd(a.frame(f)) - b).colwise().norm().mean();
+  return sum / a.num_frames();
+}
+
+TEST(FitMotion, JointBatchSolveLowersTheRecordingEnergyAndTheError) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(19);
+  const Pose base = testing::PlausiblePose(*model, 0.3, 0.4, &rng);
+  const Motion noisy = NoisyStillMotion(*model, base, 30, 20);
+  const Eigen::Matrix3Xd truth = testing::Positions(*model, base);
+  FitOptions batch;
+  batch.mode = FitMode::kBatch;
+  const FitResult online = FitMotion(noisy, FitOptions{});
+  const FitResult joint = FitMotion(noisy, batch);
+  EXPECT_GT(joint.batch_iterations, 0);
+  EXPECT_LT(joint.batch_final_cost, joint.batch_initial_cost);
+  EXPECT_THAT(joint.batch_message, HasSubstr("batch_function_tolerance"));
+  EXPECT_LT(MeanDistance(joint.fitted, truth), MeanDistance(online.fitted, truth));
+  // The smoothness term pulls the whole recording together: frames of a still pose agree
+  // better after the joint solve than after the online pass.
+  EXPECT_LT(MeanDistance(joint.fitted, Eigen::Matrix3Xd(joint.fitted.frame(15))),
+            MeanDistance(online.fitted, Eigen::Matrix3Xd(online.fitted.frame(15))));
+}
+
+TEST(FitMotion, JointBatchSolveAgreesWithConvergedBlockDescent) {
+  // Both solvers minimise the same energy (no acceleration term): block descent run to
+  // convergence must land where the joint solve does.
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(21);
+  const Pose base = testing::PlausiblePose(*model, 0.3, -0.3, &rng);
+  const Motion noisy = NoisyStillMotion(*model, base, 20, 22);
+  FitOptions joint;
+  joint.mode = FitMode::kBatch;
+  joint.function_tolerance = 1e-12;
+  joint.batch_function_tolerance = 1e-12;
+  joint.batch_max_iterations = 200;
+  joint.acceleration_weight = 0.0;
+  joint.translation_acceleration_weight = 0.0;
+  FitOptions descent = joint;
+  descent.batch_solver = BatchSolver::kBlockCoordinateDescent;
+  descent.batch_sweeps = 400;
+  const FitResult a = FitMotion(noisy, joint);
+  const FitResult b = FitMotion(noisy, descent);
+  double distance = 0;
+  for (int f = 0; f < noisy.num_frames(); ++f)
+    distance += (Eigen::Matrix3Xd(a.fitted.frame(f)) - Eigen::Matrix3Xd(b.fitted.frame(f)))
+                    .colwise()
+                    .norm()
+                    .mean();
+  distance /= noisy.num_frames();
+  // 0.5 mm against ~10 mm of noise left in a single-frame fit.
+  EXPECT_LT(distance, 5e-4);
 }
 
 TEST(FitMotion, FitsARealKinectRecordingFrameByFrame) {

@@ -60,6 +60,20 @@ std::string_view ToString(ColdStartStrategy strategy);
 ColdStartStrategy ColdStartStrategyFromString(std::string_view name);  // throws InvalidArgument
 
 enum class FitMode { kOnline, kBatch };
+
+// How the batch mode minimises the whole-recording energy.
+enum class BatchSolver {
+  // Levenberg-Marquardt over all frames' variables at once: the normal equations are
+  // block-banded (each frame coupled to its neighbours by E_S) and solved by a sparse
+  // Cholesky (Eigen::SimplicialLDLT, AMD ordering). The default.
+  kJointLm,
+  // Block coordinate descent: each frame re-solved with its neighbours held fixed,
+  // sweeping forward and backward (batch_sweeps sweeps). Converges slowly along the time
+  // axis (Gauss-Seidel on a chain); kept for comparison.
+  kBlockCoordinateDescent,
+};
+std::string_view ToString(BatchSolver solver);
+BatchSolver BatchSolverFromString(std::string_view name);  // throws InvalidArgument
 std::string_view ToString(FitMode mode);
 FitMode FitModeFromString(std::string_view name);  // throws InvalidArgument
 
@@ -141,10 +155,26 @@ struct FitOptions {
 
   // ---- Whole recording (FitMotion) ----
   FitMode mode = FitMode::kOnline;
-  // Batch: sweeps of block coordinate descent over all frames after the online pass.
+  BatchSolver batch_solver = BatchSolver::kJointLm;
+  // Batch only: w_A, per rad^2 of angle acceleration (the second difference
+  // x_{f+1} - 2 x_f + x_{f-1}, root rotation by rotation-vector differences), and per m^2
+  // of root-translation acceleration: penalises changes of velocity rather than velocity,
+  // so steady motion is not pulled towards standing still. Defaults from the batch sweep of
+  // `kinemo experiment fit` (docs/results/fit.md, section 2), chosen on the tuning clip.
+  double acceleration_weight = 0.0;
+  double translation_acceleration_weight = 0.0;
+  // kJointLm: iteration limit and relative energy decrease at which it stops.
+  int batch_max_iterations = 30;
+  double batch_function_tolerance = 1e-6;
+  // kBlockCoordinateDescent: sweeps over all frames after the online pass.
   int batch_sweeps = 4;
   ModelSkeleton skeleton = ModelSkeleton::kAuto;
   ModelOptions model;
+  // Rounds of bone-length re-estimation against the fit (FitMotion, both modes): each
+  // round projects the observed bone vectors on the fitted bone directions, takes the
+  // median per bone (the plain median of noisy lengths is biased long, most for short
+  // bones) and reruns the online pass. Default from docs/results/fit.md, section 2.
+  int bone_length_refinements = 0;
 
   bool IsValid(std::string* error) const;
 };
@@ -199,6 +229,14 @@ class FrameFitter {
   // Solves one frame from scratch with the configured cold-start strategy.
   const FrameFitSummary& ColdStart(const FrameObservation& observation);
 
+  // The per-frame part of the energy at `pose` (everything but E_S) for a solve over many
+  // frames at once (FitMotion's joint batch solve). When `h` and `g` are not null they get
+  // its Gauss-Newton normal equations in the solver DoFs (num_dofs square, lower triangle
+  // filled; resized as needed). `residuals` (optional) gets rms/median residual and the
+  // visible joint count. The observation must have passed the checks of FitFrom (sizes).
+  double DataTerms(const Pose& pose, const FrameObservation& observation, Eigen::MatrixXd* h,
+                   Eigen::VectorXd* g, FrameFitSummary* residuals = nullptr);
+
   const Pose& pose() const;
   const FkResult& fk() const;
   const KinematicModel& model() const;
@@ -225,6 +263,12 @@ struct FitResult {
   int failed_frames = 0;
   double total_time_s = 0.0;
   double batch_time_s = 0.0;
+  // kJointLm: LM iterations (step attempts), whole-recording energy before (after the
+  // online pass) and after, and why it stopped.
+  int batch_iterations = 0;
+  double batch_initial_cost = 0.0;
+  double batch_final_cost = 0.0;
+  const char* batch_message = "not run";
   // Mean distance between fitted and visible input joints, metres.
   double mpjpe_to_input_m = 0.0;
 };
