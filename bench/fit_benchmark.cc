@@ -110,6 +110,31 @@ BENCHMARK(BM_ColdStart)
     ->Arg(static_cast<int>(ColdStartStrategy::kPsoRootRotation))
     ->Unit(benchmark::kMicrosecond);
 
+// The batch mode on the whole 300-frame sequence (online pass, bone-length refinement,
+// batch solve). Argument: the BatchSolver (0 = joint LM, 1 = block descent).
+void BM_BatchRecording(benchmark::State& state) {
+  auto model = H36mModel();
+  const Sequence seq = MakeSequence(*model, 300, 0.02, 1.5);
+  Motion motion(model->layout_ptr(), 30);
+  for (const auto& frame : seq.observed) motion.AppendFrame(frame);
+  FitOptions options;
+  options.mode = FitMode::kBatch;
+  options.batch_solver = static_cast<BatchSolver>(state.range(0));
+  int batch_iterations = 0;
+  for (auto _ : state) {
+    const FitResult r = FitMotion(motion, options);
+    benchmark::DoNotOptimize(r.batch_final_cost);
+    batch_iterations = r.batch_iterations;
+  }
+  state.SetLabel(std::string(ToString(options.batch_solver)));
+  state.counters["frames"] = static_cast<double>(seq.observed.size());
+  state.counters["batch_lm_iterations"] = batch_iterations;
+}
+BENCHMARK(BM_BatchRecording)
+    ->Arg(static_cast<int>(BatchSolver::kJointLm))
+    ->Arg(static_cast<int>(BatchSolver::kBlockCoordinateDescent))
+    ->Unit(benchmark::kMillisecond);
+
 void BM_ForwardKinematics(benchmark::State& state) {
   auto model = H36mModel();
   Pose pose = model->RestPose();

@@ -260,7 +260,7 @@ int RunExperiment(const ExperimentArgs& args) {
     sweep_row(fmt::format("smoothness_weight {} (translation {})", w, 10 * w), o);
   }
   for (auto loss : {optim::LossType::kTrivial, optim::LossType::kHuber, optim::LossType::kCauchy})
-    for (double scale : {0.03, 0.05, 0.1}) {
+    for (double scale : {0.03, 0.05, 0.07, 0.1}) {
       fit::FitOptions o;
       o.ik_loss = loss;
       o.ik_loss_scale_m = scale;
@@ -293,7 +293,7 @@ int RunExperiment(const ExperimentArgs& args) {
   // Batch (joint LM): velocity and acceleration weights of the whole-recording energy
   // (translation weights 10x the angle weights, as above).
   for (double v : {0.003, 0.01, 0.03})
-    for (double acc : {0.0, 0.1, 0.3, 1.0, 3.0}) {
+    for (double acc : {0.0, 0.1, 0.3, 1.0}) {
       fit::FitOptions o;
       o.mode = fit::FitMode::kBatch;
       o.smoothness_weight = v;

@@ -395,6 +395,45 @@ TEST(FitMotion, JointBatchSolveAgreesWithConvergedBlockDescent) {
   EXPECT_LT(distance, 5e-4);
 }
 
+TEST(FitMotion, BoneLengthRefinementRemovesTheNoiseBiasOfTheLengths) {
+  // The median length of a noisy bone vector is biased long (E|b + n| ~ |b| + s^2/|b|);
+  // the projection on the fitted direction is not.
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(23);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  std::vector<Pose> poses;
+  for (int f = 0; f < 120; ++f) poses.push_back(testing::PlausiblePose(*model, 0.3, 0.01 * f, &rng));
+  const Motion clean = MotionOf(*model, poses);
+  Motion noisy(clean.layout_ptr(), 30);
+  for (int f = 0; f < clean.num_frames(); ++f) {
+    Eigen::Matrix3Xd p = clean.frame(f);
+    for (int j = 0; j < p.cols(); ++j)
+      for (int k = 0; k < 3; ++k) p(k, j) += noise(rng);
+    noisy.AppendFrame(p);
+  }
+  auto length_error = [&](const KinematicModel& fitted) {
+    double sum = 0, bias = 0;
+    int count = 0;
+    for (int j = 0; j < model->num_joints(); ++j) {
+      if (model->joint(j).parent < 0) continue;
+      const double d = fitted.joint(j).bone_length_m - model->joint(j).bone_length_m;
+      sum += std::abs(d);
+      bias += d;
+      ++count;
+    }
+    return std::pair{sum / count, bias / count};
+  };
+  FitOptions plain;
+  plain.bone_length_refinements = 0;
+  FitOptions refined;
+  refined.bone_length_refinements = 1;
+  const auto [plain_error, plain_bias] = length_error(*FitMotion(noisy, plain).model);
+  const auto [refined_error, refined_bias] = length_error(*FitMotion(noisy, refined).model);
+  EXPECT_GT(plain_bias, 0.002);  // the plain median is long by millimetres
+  EXPECT_LT(std::abs(refined_bias), 0.5 * plain_bias);
+  EXPECT_LT(refined_error, plain_error);
+}
+
 TEST(FitMotion, FitsARealKinectRecordingFrameByFrame) {
   const std::filesystem::path file = std::filesystem::path(KINEMO_TEST_DATA_DIR) /
                                      "ui-prmd/Segmented_Movements/Kinect/Positions/m07_s01_e01_positions.txt.gz";

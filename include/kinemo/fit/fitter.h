@@ -7,7 +7,8 @@
 //    optim::LossType; paper eq. 3 is the trivial loss).
 //  - E_S: |x - x_target|^2 over the pose variables, x_target the previous frame (online)
 //    or the mean of both neighbours (batch sweeps); root rotation by its rotation-vector
-//    difference, translation in metres, angles in radians.
+//    difference, translation in metres, angles in radians. Batch adds an acceleration
+//    term |x_{f+1} - 2 x_f + x_{f-1}|^2 (acceleration_weight).
 //  - E_d: (predicted depth - measured depth at the joint's pixel)^2 for each visible joint
 //    when a DepthObservation is given (kinemo/fit/depth_term.h); residuals beyond
 //    depth_gate_m are treated as occlusion/background and dropped.
@@ -18,8 +19,9 @@
 //
 // Modes: online (FrameFitter, warm-started from the previous frame, tracking loss
 // detected by residual and recovered by a cold start), cold start (ColdStartStrategy), and
-// batch (FitMotion with FitMode::kBatch: the whole recording, smoothness to both
-// neighbours, block coordinate descent sweeps over all frames).
+// batch (FitMotion with FitMode::kBatch: the whole recording, velocity and acceleration
+// smoothness between frames, one sparse LM over all frames' variables - or, for
+// comparison, block coordinate descent sweeps).
 #pragma once
 
 #include <memory>
@@ -94,11 +96,13 @@ struct FitOptions {
   // ---- Energy weights (paper eq. 4); defaults from the sweep in docs/results/fit.md ----
   // w_IK, per m^2 of joint position error at confidence 1.
   double ik_weight = 1.0;
-  // Robust loss on each joint's 3D residual: Cauchy with scale 5 cm leaves Kinect noise
+  // Robust loss on each joint's 3D residual: Cauchy with scale 7 cm leaves Kinect noise
   // (1-3 cm, Otte et al. 2016, PLoS ONE 11:e0166532) nearly quadratic and down-weights
-  // gross outliers (swapped or jumping joints, 20-50 cm) by 1/(1 + (r/a)^2).
+  // gross outliers (swapped or jumping joints, 20-50 cm) by 1/(1 + (r/a)^2). 7 cm, not the
+  // earlier 5 cm: best of 3/5/7/10 cm on the tuning clip in both modes (docs/results/fit.md
+  // section 2; 5 cm down-weights the noise itself: 2 cm per axis is 3.5 cm in 3D).
   optim::LossType ik_loss = optim::LossType::kCauchy;
-  double ik_loss_scale_m = 0.05;
+  double ik_loss_scale_m = 0.07;
   // w_S, per rad^2 of angle change between neighbouring frames (root rotation included).
   double smoothness_weight = 0.01;
   // w_S for the root translation, per m^2.
@@ -161,8 +165,8 @@ struct FitOptions {
   // of root-translation acceleration: penalises changes of velocity rather than velocity,
   // so steady motion is not pulled towards standing still. Defaults from the batch sweep of
   // `kinemo experiment fit` (docs/results/fit.md, section 2), chosen on the tuning clip.
-  double acceleration_weight = 0.0;
-  double translation_acceleration_weight = 0.0;
+  double acceleration_weight = 0.3;
+  double translation_acceleration_weight = 3.0;
   // kJointLm: iteration limit and relative energy decrease at which it stops.
   int batch_max_iterations = 30;
   double batch_function_tolerance = 1e-6;
@@ -174,7 +178,7 @@ struct FitOptions {
   // round projects the observed bone vectors on the fitted bone directions, takes the
   // median per bone (the plain median of noisy lengths is biased long, most for short
   // bones) and reruns the online pass. Default from docs/results/fit.md, section 2.
-  int bone_length_refinements = 0;
+  int bone_length_refinements = 1;
 
   bool IsValid(std::string* error) const;
 };
@@ -262,9 +266,9 @@ struct FitResult {
   int cold_starts = 0;
   int failed_frames = 0;
   double total_time_s = 0.0;
-  double batch_time_s = 0.0;
-  // kJointLm: LM iterations (step attempts), whole-recording energy before (after the
-  // online pass) and after, and why it stopped.
+  double batch_time_s = 0.0;  // all batch passes
+  // kJointLm: LM iterations (step attempts, all passes), whole-recording energy before
+  // (after the online pass) and after the last pass, and why that pass stopped.
   int batch_iterations = 0;
   double batch_initial_cost = 0.0;
   double batch_final_cost = 0.0;
