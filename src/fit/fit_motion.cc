@@ -402,12 +402,21 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
       if (s.cold_start) ++result.cold_starts;
     }
   };
+  // Bone lengths are re-estimated against the online fit (against the batch fit instead:
+  // the same MPJPE on the tuning clip, 16.4 mm, at twice the batch time), then the
+  // recording is refitted with the new model.
+  online_pass();
+  for (int round = 0; round < options.bone_length_refinements; ++round) {
+    result.model = std::make_shared<const KinematicModel>(
+        RefineBoneLengths(*result.model, result.poses, ok, model_motion, options.model));
+    fitter = FrameFitter(result.model, options);
+    online_pass();
+  }
+  const KinematicModel& model = *result.model;
   // Batch: the joint solve (JointBatchSolver), or block coordinate descent on the
   // whole-recording energy sum_f E_f + w_S sum_f |x_f - x_{f-1}|^2: each frame re-solved
   // with both neighbours as smoothness target (k neighbours at weight w_S equal one
   // target, their mean, at weight k w_S), sweeping forward and backward alternately.
-  auto batch_pass = [&] {
-  const KinematicModel& model = *result.model;
   if (options.mode == FitMode::kBatch && frames > 1 &&
       options.batch_solver == BatchSolver::kJointLm) {
     const auto batch_start = std::chrono::steady_clock::now();
@@ -421,7 +430,7 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
       FrameFitSummary& record = result.frames[f];
       record.final_cost = fitter.DataTerms(result.poses[f], obs[f], nullptr, nullptr, &record);
     }
-    result.batch_time_s +=
+    result.batch_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - batch_start).count();
   } else if (options.mode == FitMode::kBatch && frames > 1) {
     const auto batch_start = std::chrono::steady_clock::now();
@@ -456,23 +465,9 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
         record.time_s = time;
       }
     }
-    result.batch_time_s +=
+    result.batch_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - batch_start).count();
   }
-
-  };
-  // Bone lengths are re-estimated against the online fit (against the batch fit instead:
-  // the same MPJPE on the tuning clip, 16.4 mm, at twice the batch time), then the
-  // recording is refitted with the new model.
-  online_pass();
-  for (int round = 0; round < options.bone_length_refinements; ++round) {
-    result.model = std::make_shared<const KinematicModel>(
-        RefineBoneLengths(*result.model, result.poses, ok, model_motion, options.model));
-    fitter = FrameFitter(result.model, options);
-    online_pass();
-  }
-  batch_pass();
-  const KinematicModel& model = *result.model;
 
   // Back into the input layout.
   Motion fitted(motion.layout_ptr(), motion.rate_hz());

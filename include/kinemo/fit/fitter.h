@@ -266,9 +266,9 @@ struct FitResult {
   int cold_starts = 0;
   int failed_frames = 0;
   double total_time_s = 0.0;
-  double batch_time_s = 0.0;  // all batch passes
-  // kJointLm: LM iterations (step attempts, all passes), whole-recording energy before
-  // (after the online pass) and after the last pass, and why that pass stopped.
+  double batch_time_s = 0.0;
+  // kJointLm: LM iterations (step attempts), whole-recording energy before (after the
+  // online pass) and after, and why it stopped.
   int batch_iterations = 0;
   double batch_initial_cost = 0.0;
   double batch_final_cost = 0.0;
