@@ -3,12 +3,12 @@
 #include <fstream>
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 
 #include "command.h"
 #include "template_input.h"
 #include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/evaluation_json.h"
 #include "kinemo/eval/report.h"
 
 namespace kinemo::cli {
@@ -31,19 +31,10 @@ int RunEval(const EvalArgs& args) {
     out << eval::RenderEvaluationHtml(t, e, ro);
   }
   if (args.json) {
-    nlohmann::json angles = nlohmann::json::array();
-    for (const auto& a : e.angles)
-      angles.push_back({{"angle", a.angle}, {"contribution", a.contribution}, {"dk_deg", a.dk_deg},
-                        {"rom_deg", a.rom_deg}, {"template_rom_deg", a.template_rom_deg},
-                        {"worst_deviation_deg", a.worst_deviation_deg}, {"worst_phase", a.worst_phase},
-                        {"where", eval::PhaseDescription(t, a.worst_template_frame)},
-                        {"missing_fraction", a.missing_fraction}, {"low_confidence", a.low_confidence}});
-    nlohmann::json j = {{"file", args.file}, {"action", t.spec.id}, {"personal", t.personal},
-                        {"verdict", e.standard ? "standard" : "not standard"}, {"standard", e.standard},
-                        {"score", e.score}, {"threshold", e.threshold}, {"dtw_value_deg", e.dk_weighted_sum},
-                        {"angles", angles}, {"feedback", e.feedback}, {"warnings", e.warnings}};
-    if (!args.report.empty()) j["report"] = args.report;
-    fmt::print("{}\n", j.dump(2));
+    // The same document as POST /api/v1/evaluate (one serialiser in the eval module).
+    const eval::EvaluationJsonContext context{
+        .file = args.file, .frames = motion.num_frames(), .report = args.report};
+    fmt::print("{}\n", eval::EvaluationToJson(t, e, context, 2));
   } else {
     fmt::print("{}: {} ({})\n", args.file, e.standard ? "STANDARD" : "NOT STANDARD", t.spec.name);
     fmt::print("  score {:.3f} vs threshold {:.3f}; eq. 13 DTW value {:.2f} deg\n", e.score, e.threshold, e.dk_weighted_sum);

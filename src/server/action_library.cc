@@ -7,6 +7,7 @@
 
 #include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/evaluation_json.h"
 #include "kinemo/eval/template.h"
 
 namespace kinemo::server::internal {
@@ -77,32 +78,12 @@ json ActionLibrary::Describe(const std::string& id, bool with_curves) const {
   return j;
 }
 
-json ActionLibrary::Evaluate(const std::string& id, const Motion& motion) const {
+std::string ActionLibrary::Evaluate(const std::string& id, const Motion& motion,
+                                   const std::string& source) const {
   const auto t = Find(id);
   if (!t) throw InvalidArgument(fmt::format("no action '{}'", id));
   const eval::Evaluation e = eval::Evaluate(*t, motion);
-  json angles = json::array();
-  for (const auto& a : e.angles)
-    angles.push_back({{"angle", a.angle},
-                      {"contribution", a.contribution},
-                      {"dk_deg", a.dk_deg},
-                      {"rom_deg", a.rom_deg},
-                      {"template_rom_deg", a.template_rom_deg},
-                      {"worst_deviation_deg", a.worst_deviation_deg},
-                      {"worst_template_frame", a.worst_template_frame},
-                      {"worst_phase", a.worst_phase},
-                      {"missing_fraction", a.missing_fraction},
-                      {"low_confidence", a.low_confidence}});
-  return {{"action", id},
-          {"verdict", e.standard ? "standard" : "not_standard"},
-          {"standard", e.standard},
-          {"score", e.score},
-          {"threshold", e.threshold},
-          {"dk_weighted_sum", e.dk_weighted_sum},
-          {"frames", motion.num_frames()},
-          {"angles", std::move(angles)},
-          {"feedback", e.feedback},
-          {"warnings", e.warnings}};
+  return eval::EvaluationToJson(*t, e, {.file = source, .frames = motion.num_frames(), .report = ""});
 }
 
 }  // namespace kinemo::server::internal

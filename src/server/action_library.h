@@ -36,8 +36,10 @@ class ActionLibrary {
   // (for plotting live angles against them).
   nlohmann::json Describe(const std::string& id, bool with_curves) const;
 
-  // The same JSON as `kinemo eval --json` for a whole recording against template `id`.
-  nlohmann::json Evaluate(const std::string& id, const Motion& motion) const;
+  // The JSON text `kinemo eval --json` prints for a whole recording against template
+  // `id` (eval::EvaluationToJson), compact; `source` is its "file" value.
+  std::string Evaluate(const std::string& id, const Motion& motion,
+                       const std::string& source) const;
 
  private:
   std::map<std::string, std::shared_ptr<const eval::MotionTemplate>> templates_;

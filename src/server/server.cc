@@ -53,6 +53,8 @@ namespace {
 // often idle sessions are swept.
 constexpr auto kSsePollInterval = std::chrono::milliseconds(200);
 constexpr auto kMaxSweepInterval = std::chrono::milliseconds(1000);
+// How often Start() checks that the listener thread has begun accepting.
+constexpr auto kStartPollInterval = std::chrono::milliseconds(1);
 
 void SendJson(httplib::Response& res, int status, const json& body) {
   res.status = status;
@@ -94,6 +96,7 @@ struct Server::Impl {
   std::mutex state_mutex;
   std::condition_variable state_changed;
   std::atomic<bool> stopping{false};
+  std::atomic<bool> listener_returned{false};
   bool started = false;
   bool stopped = false;  // Stop() has begun
   bool joined = false;   // Stop() has finished
@@ -200,7 +203,8 @@ void Server::Impl::Evaluate(const httplib::Request& req, httplib::Response& res)
   const Motion motion = is_json ? io::ParseNativeJson(req.body, "request body")
                                 : io::ParseNativeCsv(req.body, "request body");
   if (motion.empty()) throw HttpError(400, "empty", "request body: the recording has no frames");
-  SendJson(res, 200, actions.Evaluate(id, motion));
+  res.status = 200;
+  res.set_content(actions.Evaluate(id, motion, "request body"), "application/json");
 }
 
 void Server::Impl::CreateSession(const httplib::Request& req, httplib::Response& res) {
@@ -418,6 +422,14 @@ void Server::Impl::SetUpRoutes() {
   http.set_keep_alive_timeout(options.keep_alive_timeout_s);
   http.set_keep_alive_max_count(static_cast<std::size_t>(options.keep_alive_max_requests));
   http.set_tcp_nodelay(true);  // small per-frame responses must not wait for Nagle
+  // httplib's default sets SO_REUSEPORT on Linux, which lets a second server bind the same
+  // port and silently take half of its connections (two `kinemo serve` on 8080 would
+  // both "start"). SO_REUSEADDR alone still allows a restart while old connections sit
+  // in TIME_WAIT, but a port another process listens on is an error (Start throws).
+  http.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+  });
   const int threads = options.worker_threads;
   http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
 }
@@ -463,7 +475,16 @@ int Server::Start() {
                               options.host, options.port));
   impl_->bound_port = port;
   impl_->started = true;
-  impl_->listener = std::thread([this] { impl_->http.listen_after_bind(); });
+  impl_->listener = std::thread([this] {
+    impl_->http.listen_after_bind();
+    impl_->listener_returned = true;
+  });
+  // httplib's stop() only closes the listening socket once listen_after_bind() has marked
+  // the server running; a Stop() before that point would leave the listener blocked in
+  // accept() and Stop() joining it forever. So Start() returns only once it runs (or
+  // the listener has already given up).
+  while (!impl_->http.is_running() && !impl_->listener_returned)
+    std::this_thread::sleep_for(kStartPollInterval);
   impl_->sweeper = std::thread([this] { impl_->Sweep(); });
   return port;
 }

@@ -90,6 +90,12 @@ bool SessionOptions::IsValid(std::string* error) const {
   if (!(history_template_lengths >= max_duration_factor))
     return Fail(error, "history_template_lengths must be >= max_duration_factor (a repetition "
                        "must fit in the history to be scored)");
+  if (depth_input) {
+    std::string lift_error;
+    if (!depth_input->lift.IsValid(&lift_error)) return Fail(error, "depth_input.lift: " + lift_error);
+    if (!depth_input->calibration.depth_camera.valid())
+      return Fail(error, "depth_input.calibration: no depth camera intrinsics");
+  }
   return true;
 }
 
@@ -98,6 +104,7 @@ struct Session::Impl {
        const SessionOptions& session_options);
 
   FrameResult Push(const FrameInput& input);
+  FrameInput Lift(const KeypointFrameInput& input, depth::LiftSummary* summary) const;
   std::vector<Event> Finish();
 
   // Steps of Push.
@@ -119,6 +126,10 @@ struct Session::Impl {
   SessionOptions options;
   std::vector<std::string> angle_names;
   std::vector<int> needed_joints;  // input-layout joints the angles need
+
+  // 2D keypoints + depth input (when options.depth_input is set).
+  std::optional<depth::KeypointLifter> lifter;
+  depth::RigidTransform world_T_keypoint_camera;
 
   // Fitting.
   Motion length_buffer;  // first frames (output layout) for bone lengths
@@ -169,6 +180,10 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
                                       "angles; it cannot be matched",
                                       tmpl->spec.id, tmpl->num_frames(), tmpl->num_angles()));
   angle_names = tmpl->angles;
+  if (options.depth_input) {
+    lifter.emplace(options.depth_input->lift, depth::SurfaceToCentreOffsets(*layout));
+    world_T_keypoint_camera = options.depth_input->calibration.keypoint_camera_to_world();
+  }
 
   // Which input joints the angles need (to tell tracked from untracked frames), and a
   // clear error now when the layout cannot provide them.
@@ -267,6 +282,50 @@ void Session::Impl::Validate(const FrameInput& input) const {
                                         "not finite",
                                         frames, j, layout->joint_name(j)));
   }
+}
+
+FrameInput Session::Impl::Lift(const KeypointFrameInput& input,
+                               depth::LiftSummary* summary) const {
+  if (!lifter)
+    throw InvalidArgument("stream session: 2D keypoint + depth frames need "
+                          "SessionOptions::depth_input (the camera calibration)");
+  const depth::CameraCalibration& calibration = options.depth_input->calibration;
+  const int n = layout->num_joints();
+  if (input.keypoints.num_joints() != n || input.keypoints.pixels.cols() != n)
+    throw InvalidArgument(fmt::format("frame {}: {} keypoints, layout {} has {} joints", frames,
+                                      input.keypoints.num_joints(), layout->id(), n));
+  const depth::PinholeCamera& depth_camera = calibration.depth_camera;
+  if (input.depth.width() != depth_camera.width() || input.depth.height() != depth_camera.height())
+    throw InvalidArgument(fmt::format("frame {}: depth image {}x{}, the depth camera is {}x{}",
+                                      frames, input.depth.width(), input.depth.height(),
+                                      depth_camera.width(), depth_camera.height()));
+  for (int j = 0; j < n; ++j) {
+    const double c = input.keypoints.confidences[j];
+    if (!(c >= 0.0 && c <= 1.0))
+      throw InvalidArgument(fmt::format("frame {}: keypoint {} ({}) confidence {} outside [0, 1]",
+                                        frames, j, layout->joint_name(j), c));
+    if (c > 0.0 && !input.keypoints.pixels.col(j).allFinite())
+      throw InvalidArgument(fmt::format("frame {}: keypoint {} ({}) is detected but its pixel is "
+                                        "not finite",
+                                        frames, j, layout->joint_name(j)));
+  }
+  // Depth looked up at colour-image keypoints must be in the colour camera's geometry
+  // (as depth::LiftRecording does for recorded folders).
+  const depth::LiftedKeypoints lifted =
+      calibration.color_camera
+          ? lifter->Lift(depth::RegisterDepthToColor(input.depth, depth_camera,
+                                                     *calibration.color_camera,
+                                                     calibration.depth_to_color),
+                         *calibration.color_camera, input.keypoints, summary)
+          : lifter->Lift(input.depth, depth_camera, input.keypoints, summary);
+  FrameInput frame;
+  frame.time_s = input.time_s;
+  frame.positions.setConstant(3, n, kNaN);
+  frame.confidences = lifted.confidences;
+  for (int j = 0; j < n; ++j)
+    if (lifted.confidences[j] > 0.0)
+      frame.positions.col(j) = world_T_keypoint_camera * Eigen::Vector3d(lifted.points.col(j));
+  return frame;
 }
 
 void Session::Impl::TryBuildModel() {
@@ -539,6 +598,9 @@ Session::Session(Session&&) noexcept = default;
 Session& Session::operator=(Session&&) noexcept = default;
 
 FrameResult Session::Push(const FrameInput& frame) { return impl_->Push(frame); }
+FrameResult Session::Push(const KeypointFrameInput& frame, depth::LiftSummary* lift_summary) {
+  return impl_->Push(impl_->Lift(frame, lift_summary));
+}
 std::vector<Event> Session::Finish() { return impl_->Finish(); }
 const std::vector<std::string>& Session::angle_names() const { return impl_->angle_names; }
 const SkeletonLayout& Session::layout() const { return *impl_->layout; }

@@ -8,7 +8,7 @@ kinemo_add_test(server_test
        nlohmann_json::nlohmann_json fmt::fmt)
 kinemo_add_test(serve_command_test
   SOURCES serve_command_test.cc
-  DEPS PkgConfig::CPP_HTTPLIB)
+  DEPS kinemo::eval kinemo::io PkgConfig::CPP_HTTPLIB nlohmann_json::nlohmann_json fmt::fmt)
 add_dependencies(serve_command_test kinemo_cli)
 
 # The browser test: headless Debian chromium driven by playwright-core (web/node_modules,

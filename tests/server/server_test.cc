@@ -405,9 +405,7 @@ TEST_F(ServerTest, EvaluateWholeRecordings) {
               400, "empty");
 }
 
-// KNOWN FAILING (issue 8 note, session 1): first run at the end of the session failed or
-// hung; disabled so CI can land, to be fixed, not deleted.
-TEST_F(ServerTest, DISABLED_BodySizeLimit) {
+TEST_F(ServerTest, BodySizeLimit) {
   ServerOptions options = Options();
   options.max_body_bytes = 4096;
   StartServer(options);
@@ -437,9 +435,7 @@ TEST_F(ServerTest, SessionLimitAndIdleExpiry) {
   EXPECT_FALSE(CreateSession().empty());  // room again
 }
 
-// KNOWN FAILING (issue 8 note, session 1): first run at the end of the session failed or
-// hung; disabled so CI can land, to be fixed, not deleted.
-TEST_F(ServerTest, DISABLED_ConcurrentSessionsAreIsolated) {
+TEST_F(ServerTest, ConcurrentSessionsAreIsolated) {
   // Four clients stream different recordings at once; each gets what it would alone.
   const std::vector<Motion> motions = {ReadUiPrmd("m07", 8, 1, true), ReadUiPrmd("m07", 9, 1, false),
                                        ReadUiPrmd("m07", 10, 1, true), ReadUiPrmd("m07", 8, 2, false)};
@@ -462,7 +458,15 @@ TEST_F(ServerTest, DISABLED_ConcurrentSessionsAreIsolated) {
         auto reply = client.Post("/api/v1/sessions/" + id + "/frames",
                                  FramesBody(motions[i], f, std::min(f + 7, motions[i].num_frames())).dump(),
                                  "application/json");
-        for (auto& r : json::parse(reply->body)["results"]) results.push_back(r);
+        if (!reply || reply->status != 200) {
+          ADD_FAILURE() << "session " << i << " frame " << f << ": "
+                        << (reply ? reply->body : httplib::to_string(reply.error()));
+          return;
+        }
+        // Parsed into a variable: a range-for over json::parse(...)["results"] would iterate
+        // a member of a temporary destroyed before the loop body (undefined behaviour).
+        const json parsed = json::parse(reply->body);
+        for (const auto& r : parsed["results"]) results.push_back(r);
       }
       together[i] = json{{"results", results}};
     });
@@ -545,9 +549,7 @@ TEST(ServerOptionsTest, InvalidOptionsAndUnreadableTemplates) {
               ::testing::ThrowsMessage<kinemo::IoError>(HasSubstr("/nonexistent/templates")));
 }
 
-// KNOWN FAILING (issue 8 note, session 1): first run at the end of the session failed or
-// hung; disabled so CI can land, to be fixed, not deleted.
-TEST(ServerPortTest, DISABLED_BusyPortIsAClearError) {
+TEST(ServerPortTest, BusyPortIsAClearError) {
   ServerOptions options;
   options.port = 0;
   Server first(options);

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "kinemo/core/error.h"
+#include "kinemo/depth/simulator.h"
 #include "kinemo/eval/evaluate.h"
 #include "live_test_data.h"
 
@@ -146,9 +147,7 @@ TEST_F(SessionTest, ProgressRisesThroughARepetitionAndAnglesAreReported) {
   EXPECT_EQ(session.Summary().repetitions.size(), 1u);
 }
 
-// KNOWN FAILING (issue 8 note): bone lengths of the session's output vary by up to 2.5 cm
-// since fit commit 9418d0f (output joints outside the fitted model?); disabled, not deleted.
-TEST_F(SessionTest, DISABLED_FittedSkeletonKeepsBoneLengthsFixed) {
+TEST_F(SessionTest, FittedSkeletonKeepsBoneLengthsFixed) {
   const Motion motion = ReadUiPrmd("m07", 8, 2, true);
   Session session(shoulder_, motion.layout_ptr());
   const auto results = Replay(&session, motion);
@@ -235,6 +234,83 @@ TEST_F(SessionTest, RejectsBadFramesWithClearMessages) {
   missing.confidences[5] = 0.0;
   missing.positions(0, 5) = std::nan("");
   EXPECT_NO_THROW(session.Push(missing));
+}
+
+// 2D keypoints + depth: a held-out correct execution rendered by the depth-camera
+// simulator (Kinect v1 noise, shadows, dropouts, detector noise; depth module) and pushed
+// frame by frame is lifted, fitted and judged; its angles stay within the template's own
+// tolerance band of the angles the same session computes from the recording's 3D joints,
+// and its one repetition is found.
+TEST_F(SessionTest, KeypointsWithDepthAreLiftedAndCountedLikeTheJoints) {
+  const Motion motion = ReadUiPrmd("m07", 9, 2, true);
+  depth::SimulatorOptions camera;
+  camera.distance_m = 2.5;  // a living-room distance inside the paper's 1.5-4 m
+  camera.color_camera = true;  // keypoints in colour pixels: registration runs every frame
+  camera.seed = 3;
+  depth::DepthCameraSimulator simulator(motion, camera);
+  SessionOptions options;
+  options.depth_input = DepthInputOptions{simulator.calibration(), {}};
+  Session from_depth(shoulder_, motion.layout_ptr(), options);
+  Session from_joints(shoulder_, motion.layout_ptr());
+  depth::LiftSummary lifted;
+  std::vector<double> band_fraction;  // |depth angle - joint angle| / template band, per sample
+  int tracked_both = 0;
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    KeypointFrameInput input;
+    input.time_s = motion.time_s(f);
+    simulator.RenderFrame(f, &input.depth, &input.keypoints);
+    const FrameResult a = from_depth.Push(input, &lifted);
+    const FrameResult b = from_joints.Push(InputOf(motion, f));
+    ASSERT_EQ(a.joints.cols(), motion.num_joints());
+    if (!a.tracked || !b.tracked) continue;
+    ++tracked_both;
+    for (std::size_t k = 0; k < a.angles_deg.size(); ++k)
+      band_fraction.push_back(std::abs(a.angles_deg[k] - b.angles_deg[k]) /
+                              shoulder_->band_deg.col(static_cast<int>(k)).mean());
+  }
+  from_depth.Finish();
+  from_joints.Finish();
+  EXPECT_GT(lifted.lifted, lifted.keypoints / 2) << lifted.BriefReport();
+  // Depth loses some wrist/hand keypoints at the raised arm (background-only lifts); the
+  // repetition must still be covered by tracked frames, so most of them are required.
+  EXPECT_GT(tracked_both, motion.num_frames() / 2);
+  std::sort(band_fraction.begin(), band_fraction.end());
+  const double median = band_fraction[band_fraction.size() / 2];
+  std::printf("depth vs joints: median |angle difference| = %.2f of the template's band; "
+              "%s\n", median, lifted.BriefReport().c_str());
+  EXPECT_LT(median, 1.0);
+  EXPECT_EQ(from_joints.Summary().repetitions.size(), 1u);
+  EXPECT_EQ(from_depth.Summary().repetitions.size(), 1u);
+}
+
+TEST_F(SessionTest, KeypointFramesNeedACameraAndMatchingSizes) {
+  const Motion motion = ReadUiPrmd("m07", 8, 1, true);
+  KeypointFrameInput input;
+  input.keypoints = depth::Keypoints2D::Undetected(motion.num_joints());
+  input.depth = depth::DepthImage(640, 480);
+  Session plain(shoulder_, motion.layout_ptr());
+  EXPECT_THAT([&] { plain.Push(input); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("need SessionOptions::depth_input")));
+  depth::SimulatorOptions camera;
+  depth::DepthCameraSimulator simulator(motion, camera);
+  SessionOptions options;
+  options.depth_input = DepthInputOptions{simulator.calibration(), {}};
+  Session session(shoulder_, motion.layout_ptr(), options);
+  KeypointFrameInput wrong = input;
+  wrong.depth = depth::DepthImage(320, 240);
+  EXPECT_THAT([&] { session.Push(wrong); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("depth image 320x240, the depth camera is 640x480")));
+  wrong = input;
+  wrong.keypoints = depth::Keypoints2D::Undetected(5);
+  EXPECT_THAT([&] { session.Push(wrong); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("5 keypoints, layout uiprmd22 has 22")));
+  // Nothing detected: an untracked frame, not an error.
+  const FrameResult r = session.Push(input);
+  EXPECT_FALSE(r.tracked);
+  options.depth_input->calibration.depth_camera = depth::PinholeCamera();
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("no depth camera intrinsics"));
 }
 
 TEST(SessionOptionsTest, InvalidOptionsAreRejected) {

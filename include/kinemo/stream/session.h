@@ -1,7 +1,8 @@
 // Live streaming session: one performer doing one exercise, fed one frame at a time.
 //
 // Per pushed frame (3D joints in a registered layout, metres, +Y up, confidence 0 =
-// missing) the session returns, for that same frame:
+// missing; or 2D keypoints + a depth image, lifted to 3D first by the depth module,
+// METHOD.md steps 1-2) the session returns, for that same frame:
 //   - the fitted skeleton (online fitter of the `fit` module, warm-started from the
 //     previous frame; fixed bone lengths once estimated, METHOD.md step 3),
 //   - the current joint-angle values of the exercise's template (eval features, smoothed
@@ -29,12 +30,26 @@
 #include <Eigen/Core>
 
 #include "kinemo/core/layout.h"
+#include "kinemo/depth/camera.h"
+#include "kinemo/depth/depth_image.h"
+#include "kinemo/depth/keypoints.h"
+#include "kinemo/depth/lifting.h"
 
 namespace kinemo::eval {
 struct MotionTemplate;
 }
 
 namespace kinemo::stream {
+
+// Input of 2D keypoints + depth images (Session::Push(const KeypointFrameInput&)): the
+// camera set-up and how keypoints are lifted (depth::KeypointLifter, docs/DEPTH.md).
+struct DepthInputOptions {
+  // Intrinsics of the depth camera (and of the colour camera the keypoints were detected
+  // in, when present: depth is then registered to it every frame), and camera_to_world,
+  // the depth camera's pose in the world frame the template's angles assume (+Y up).
+  depth::CameraCalibration calibration;
+  depth::LiftOptions lift;
+};
 
 struct SessionOptions {
   // A frame is "tracked" when at least this fraction of the template's angle inputs
@@ -75,6 +90,8 @@ struct SessionOptions {
   // Frames older than this many template lengths are forgotten (bounded memory for
   // sessions that run for hours).
   double history_template_lengths = 4.0;
+  // Set to accept frames of 2D keypoints + depth; absent = 3D frames only.
+  std::optional<DepthInputOptions> depth_input;
 
   bool IsValid(std::string* error) const;
 };
@@ -84,6 +101,14 @@ struct FrameInput {
   double time_s = 0.0;
   Eigen::Matrix3Xd positions;    // 3 x num_joints of the session's layout, metres
   Eigen::VectorXd confidences;   // num_joints in [0, 1]; 0 = missing (position ignored)
+};
+
+// One frame of 2D keypoints + depth, as a depth camera with a 2D keypoint detector gives
+// it (keypoints in the session layout's joint order, e.g. OpenPose BODY_25 = kinect_v2).
+struct KeypointFrameInput {
+  double time_s = 0.0;
+  depth::Keypoints2D keypoints;  // pixels of calibration.keypoint_camera(); confidence 0 = undetected
+  depth::DepthImage depth;       // in the depth camera's geometry (its width x height)
 };
 
 enum class Verdict { kStandard, kNotStandard };
@@ -151,6 +176,14 @@ class Session {
   // Processes one frame. Throws InvalidArgument on wrong sizes, non-finite visible
   // positions, confidences outside [0, 1] or a time not after the previous frame's.
   FrameResult Push(const FrameInput& frame);
+  // Lifts the keypoints to 3D in the world frame (depth::KeypointLifter: per-keypoint
+  // depth cluster, surface-to-centre offset; joints without usable depth are missing and
+  // the fitter bridges them), then processes the frame as Push(FrameInput) does. Throws
+  // InvalidArgument when the session has no depth_input, or on a keypoint count other
+  // than the layout's joints, a depth image of another size than the depth camera's, or
+  // any error Push(FrameInput) reports. `lift_summary` (optional) accumulates the lift
+  // statuses.
+  FrameResult Push(const KeypointFrameInput& frame, depth::LiftSummary* lift_summary = nullptr);
 
   // Ends the stream: a repetition still waiting for its end confirmation is closed and
   // returned as events (e.g. when a recording is replayed to its end).
