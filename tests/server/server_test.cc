@@ -241,8 +241,11 @@ TEST_F(ServerTest, SessionLifecycle) {
               "unknown_session");
 }
 
-// KNOWN FAILING (issue 8 note, session 1): first run at the end of the session failed or
-// hung; disabled so CI can land, to be fixed, not deleted.
+// KNOWN FAILING (issue 8, re-run 2026-12-16): the 4 repetitions are counted, but the
+// incorrect execution s09 e02 is judged standard live (score -1.24 vs offline 2.44,
+// threshold -0.31) for the reason given at SessionTest's
+// DISABLED_CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation (the live segment is
+// the match's window, not the recording). Disabled, not deleted.
 TEST_F(ServerTest, DISABLED_ReplayOfRealRepetitionsCountsAndJudgesThem) {
   // Held-out subjects' executions back to back, streamed in batches of 15 frames.
   std::vector<Motion> parts = {ReadUiPrmd("m07", 8, 2, true), ReadUiPrmd("m07", 9, 2, false),

@@ -58,8 +58,16 @@ FrameInput InputOf(const Motion& motion, int f) {
   return input;
 }
 
-// KNOWN FAILING (issue 8 note): after fit commit 9418d0f the live session finds 4 of the 8
-// concatenated repetitions; disabled until the repetition rule is re-derived, not deleted.
+// KNOWN FAILING (issue 8, re-run 2026-12-16 on 1d0bfd9): all 8 repetitions are found now
+// (the 4-of-8 count went with fit's LLT fix), but the verdicts are not the offline ones:
+// the subsequence match starts 13-29 frames into each recording (it keeps the most
+// template-like window, so it cuts the rest and, for incorrect executions, the deviating
+// lead-in), and on those trimmed segments 2 of the 4 incorrect executions score as
+// standard (live -0.72 and -1.07 vs offline 0.56 and 2.44, threshold -0.31). Widening
+// the segment over rest poses next to the match (tried) did not fix it. Needs a
+// segmentation by movement onset/offset, not by the match's ends. Also: the last frame's
+// `repetitions` is counted before Finish(), so the check on results.back() is off by one
+// when the last repetition is closed by Finish(). Disabled, not deleted.
 TEST_F(SessionTest, DISABLED_CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
   // Held-out subjects s08 and s09: correct and incorrect executions, back to back. (s10
   // raises the other arm than the training subjects; see the next test.)
