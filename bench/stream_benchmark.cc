@@ -9,14 +9,19 @@
 // built from the bundled data (the exercise need not match: every frame still runs the
 // full pipeline, and repetition ends are forced by the bundled m07 replay below). Also the
 // bundled 22-joint UI-PRMD m07 repetitions, where repetitions are found and scored.
-// Reported counters: p50_us, p99_us, max_us over all timed frames (Google Benchmark's
-// own time is the mean).
+// Reported counters over all timed frames (Google Benchmark's own time is the mean):
+// p50_us, p99_us, max_us of wall-clock time per Push(), and p50_cpu_us, p99_cpu_us,
+// max_cpu_us of this thread's CPU time per Push() (CLOCK_THREAD_CPUTIME_ID). On a shared
+// machine the wall-clock tail is the scheduler's (time the thread waited for a core);
+// the CPU-time percentiles are the work a frame costs on one core.
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <vector>
+
+#include <time.h>
 
 #include <benchmark/benchmark.h>
 
@@ -28,6 +33,17 @@ namespace {
 
 using kinemo::Motion;
 
+double ThreadCpuMicroseconds() {
+  timespec now{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &now);
+  return now.tv_sec * 1e6 + now.tv_nsec * 1e-3;
+}
+
+// Value at quantile q of sorted values.
+double At(const std::vector<double>& sorted, double q) {
+  return sorted[std::min(sorted.size() - 1, static_cast<std::size_t>(q * sorted.size()))];
+}
+
 std::shared_ptr<const kinemo::eval::MotionTemplate> ShoulderTemplate() {
   static const auto t = std::make_shared<const kinemo::eval::MotionTemplate>(
       kinemo::testing::BuildTestTemplate("m07", "uiprmd_m07_shoulder_abduction.json"));
@@ -36,8 +52,9 @@ std::shared_ptr<const kinemo::eval::MotionTemplate> ShoulderTemplate() {
 
 void RunSession(benchmark::State& state, const Motion& motion) {
   kinemo::stream::Session session(ShoulderTemplate(), motion.layout_ptr());
-  std::vector<double> latencies_us;
+  std::vector<double> latencies_us, cpu_us;
   latencies_us.reserve(1 << 16);
+  cpu_us.reserve(1 << 16);
   int f = 0;
   double offset_s = 0.0;
   const double period_s = 1.0 / 30.0;
@@ -50,24 +67,29 @@ void RunSession(benchmark::State& state, const Motion& motion) {
     input.time_s = offset_s + motion.time_s(f) - motion.time_s(0);
     input.positions = motion.frame(f);
     input.confidences = motion.frame_confidences(f);
+    const double cpu_start = ThreadCpuMicroseconds();
     const auto start = std::chrono::steady_clock::now();
     const kinemo::stream::FrameResult r = session.Push(input);
     const auto end = std::chrono::steady_clock::now();
+    const double cpu_end = ThreadCpuMicroseconds();
     benchmark::DoNotOptimize(r.angles_deg.data());
-    if (timed) latencies_us.push_back(std::chrono::duration<double, std::micro>(end - start).count());
+    if (timed) {
+      latencies_us.push_back(std::chrono::duration<double, std::micro>(end - start).count());
+      cpu_us.push_back(cpu_end - cpu_start);
+    }
     repetitions = r.repetitions;
     if (++f == motion.num_frames()) f = 0, offset_s += loop_s;
   };
   for (int i = 0; i < kWarmupFrames; ++i) push(false);
   for (auto _ : state) push(true);
   std::sort(latencies_us.begin(), latencies_us.end());
-  const auto at = [&](double q) {
-    return latencies_us[std::min(latencies_us.size() - 1,
-                                 static_cast<std::size_t>(q * latencies_us.size()))];
-  };
-  state.counters["p50_us"] = at(0.50);
-  state.counters["p99_us"] = at(0.99);
+  std::sort(cpu_us.begin(), cpu_us.end());
+  state.counters["p50_us"] = At(latencies_us, 0.50);
+  state.counters["p99_us"] = At(latencies_us, 0.99);
   state.counters["max_us"] = latencies_us.back();
+  state.counters["p50_cpu_us"] = At(cpu_us, 0.50);
+  state.counters["p99_cpu_us"] = At(cpu_us, 0.99);
+  state.counters["max_cpu_us"] = cpu_us.back();
   state.counters["joints"] = motion.num_joints();
   state.counters["repetitions"] = static_cast<double>(repetitions);
 }

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <mutex>
 #include <thread>
 
@@ -20,6 +21,9 @@ namespace kinemo::server {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+// Time between launching the client threads and the first due frame, so every thread is
+// running before its schedule starts.
+constexpr auto kStartDelay = std::chrono::milliseconds(200);
 using nlohmann::json;
 
 bool IsLoopback(const std::string& host) {
@@ -54,13 +58,24 @@ struct ClientResult {
   std::string error;
 };
 
-void RunClient(const LoadTestOptions& options, const std::vector<std::string>& bodies,
-               Clock::time_point start, ClientResult* result) {
-  httplib::Client client(options.host, options.port);
+// A client with its connection open and its session created, ready to stream.
+struct ReadyClient {
+  std::unique_ptr<httplib::Client> client;
+  std::string id;
+};
+
+// Connects and creates one session; `result->error` says why when it fails.
+ReadyClient Connect(const LoadTestOptions& options, ClientResult* result) {
+  ReadyClient ready;
+  ready.client = std::make_unique<httplib::Client>(options.host, options.port);
+  httplib::Client& client = *ready.client;
   const auto timeout = std::chrono::duration<double>(options.request_timeout_s);
   client.set_read_timeout(std::chrono::duration_cast<std::chrono::microseconds>(timeout));
   client.set_write_timeout(std::chrono::duration_cast<std::chrono::microseconds>(timeout));
   client.set_keep_alive(true);
+  // httplib writes a request's headers and body separately; with Nagle on, the body waits
+  // for the server's delayed ACK (~40 ms on Linux) and every frame would measure that.
+  client.set_tcp_nodelay(true);
   const auto created = client.Post(
       "/api/v1/sessions", json{{"action", options.action}, {"layout", options.layout}}.dump(),
       "application/json");
@@ -68,9 +83,16 @@ void RunClient(const LoadTestOptions& options, const std::vector<std::string>& b
     result->error = created ? fmt::format("session not created: HTTP {}: {}", created->status,
                                           created->body.substr(0, 200))
                             : "session not created: " + httplib::to_string(created.error());
-    return;
+    return ready;
   }
-  const std::string id = json::parse(created->body).value("id", "");
+  ready.id = json::parse(created->body).value("id", "");
+  return ready;
+}
+
+void RunClient(const LoadTestOptions& options, const std::vector<std::string>& bodies,
+               Clock::time_point start, ReadyClient* ready, ClientResult* result) {
+  httplib::Client& client = *ready->client;
+  const std::string& id = ready->id;
   const std::string path = "/api/v1/sessions/" + id + "/frames";
   const auto period = std::chrono::duration<double>(1.0 / options.frame_rate_hz);
   const long total = std::lround(options.step_duration_s * options.frame_rate_hz);
@@ -128,22 +150,29 @@ LoadTestSummary RunLoadTest(const LoadTestOptions& options, const Motion& motion
   LoadTestSummary summary;
   for (const int sessions : options.session_counts) {
     std::vector<ClientResult> results(sessions);
+    // Connections and sessions are set up one after the other before the timed part: a
+    // burst of simultaneous connects would overflow httplib's listen backlog (5), and the
+    // sweep measures streaming, not connection set-up.
+    std::vector<ReadyClient> clients;
+    for (int i = 0; i < sessions; ++i) {
+      clients.push_back(Connect(options, &results[i]));
+      if (!results[i].error.empty())
+        throw IoError(fmt::format("load test with {} sessions: {}", sessions, results[i].error));
+    }
     std::vector<std::thread> threads;
     // Clients start staggered over one frame period, as independent cameras would.
-    const auto start = Clock::now() + std::chrono::milliseconds(200);
+    const auto start = Clock::now() + kStartDelay;
     const auto period = std::chrono::duration<double>(1.0 / options.frame_rate_hz);
     for (int i = 0; i < sessions; ++i) {
       const auto offset = std::chrono::duration_cast<Clock::duration>(period * i / sessions);
       threads.emplace_back(RunClient, std::cref(options), std::cref(bodies), start + offset,
-                           &results[i]);
+                           &clients[i], &results[i]);
     }
     for (auto& t : threads) t.join();
     LoadTestStep step;
     step.sessions = sessions;
     std::vector<double> latencies;
     for (const auto& r : results) {
-      if (!r.error.empty())
-        throw IoError(fmt::format("load test with {} sessions: {}", sessions, r.error));
       step.frames_sent += r.sent;
       step.frames_dropped += r.dropped;
       step.frames_late += r.late;
