@@ -33,7 +33,7 @@ int RunEval(const EvalArgs& args) {
   if (args.json) {
     // The same document as POST /api/v1/evaluate (one serialiser in the eval module).
     const eval::EvaluationJsonContext context{
-        .file = args.file, .frames = motion.num_frames(), .report = args.report};
+        .file = args.file, .frames = in.motion.num_frames(), .report = args.report};
     fmt::print("{}\n", eval::EvaluationToJson(t, e, context, 2));
   } else {
     fmt::print("{}: {} ({})\n", args.file, e.standard ? "STANDARD" : "NOT STANDARD", t.spec.name);
