@@ -18,6 +18,7 @@ struct PaperArgs {
   std::string actions_dir = "actions";
   bool reduced = false;
   int seeds = 30;
+  int threads = 2;
   std::vector<std::string> sections;
 };
 
@@ -40,6 +41,8 @@ const CommandRegistration kRegistration("experiment", 90, [](CLI::App& app) -> C
   cmd->add_option("--actions", args->actions_dir, "action specs folder")->capture_default_str();
   cmd->add_flag("--reduced", args->reduced, "reduced run (few seeds, subjects, conditions) for tests");
   cmd->add_option("--seeds", args->seeds, "optimiser seeds")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "worker threads (results do not depend on it)")
+      ->capture_default_str();
   cmd->add_option("--sections", args->sections,
                   "sections to run: optimizers accuracy time distance ablation beyond (default all)");
   return [args] {
@@ -49,6 +52,7 @@ const CommandRegistration kRegistration("experiment", 90, [](CLI::App& app) -> C
     o.reduced = args->reduced;
     o.optimizer_seeds = args->seeds;
     o.sections = args->sections;
+    o.threads = args->threads;
     experiment::PaperExperimentResult r = experiment::RunPaperExperiments(o, DrawProgress);
     if (isatty(fileno(stderr))) fmt::print(stderr, "\n");
     r.command = fmt::format("kinemo experiment paper --data {} --out {}{}", args->data_dir, args->out_dir,

@@ -79,6 +79,7 @@ TEST_F(ReducedPaperRun, WritesTheThreeOutputsAndThePlots) {
                               "6. Beyond the paper"})
     EXPECT_NE(md.find(heading), std::string::npos) << heading;
   EXPECT_NE(md.find("shoulder press | no public recordings here"), std::string::npos);
+  EXPECT_NE(md.find("| joint positions relative to the pelvis |"), std::string::npos);
 }
 
 TEST_F(ReducedPaperRun, AccuraciesAreComputedFromThePredictions) {
@@ -104,8 +105,26 @@ TEST_F(ReducedPaperRun, AccuraciesAreComputedFromThePredictions) {
   EXPECT_DOUBLE_EQ(rec["accuracy"].get<double>(), static_cast<double>(trace) / total);
   for (const auto& v : j["sections"]["ablation"]["variants"]) ExpectCountsConsistent(v["verdict"]);
   for (const auto& v : j["sections"]["beyond"]["variants"]) ExpectCountsConsistent(v["verdict"]);
-  for (const auto& c : j["sections"]["distance"]["conditions"])
+  // Feature sets (angles vs positions): reduced = the spec's angles and pelvis-relative
+  // positions, each judging every recording of both movements once (2 x 40).
+  const json& features = j["sections"]["beyond"]["feature_sets"];
+  ASSERT_EQ(features.size(), 2u);
+  for (const auto& v : features) {
+    ExpectCountsConsistent(v["verdict"]);
+    const auto& c = v["verdict"];
+    EXPECT_EQ(c["true_positive"].get<int>() + c["false_negative"].get<int>() + c["true_negative"].get<int>() +
+                  c["false_positive"].get<int>(),
+              80);
+  }
+  // Distance/angle: leave-one-subject-out; reduced = 2 held-out subjects x 1 correct +
+  // 1 incorrect repetition per condition.
+  const json& distance = j["sections"]["distance"];
+  EXPECT_EQ(distance["protocol"], "leave-one-subject-out");
+  ASSERT_EQ(distance["conditions"].size(), 3u);  // 2 m, 3 m at 0 deg; 60 deg at 3 m
+  for (const auto& c : distance["conditions"]) {
+    EXPECT_EQ(c["decisions"].get<int>(), 4);
     EXPECT_DOUBLE_EQ(c["accuracy"].get<double>(), c["hits"].get<double>() / c["decisions"].get<double>());
+  }
 }
 
 TEST_F(ReducedPaperRun, TimesAreMeasured) {

@@ -33,6 +33,10 @@ struct PaperExperimentOptions {
   // usual count in the benchmark literature, e.g. CEC 2005).
   int optimizer_seeds = 30;
   std::uint64_t seed = 1;
+  // Worker threads for the sections that run many independent fits (distance/angle). Each
+  // recording has its own seed and output slot, so the results do not depend on it; 2 =
+  // the cores of the machine the default run is budgeted on (issue 9).
+  int threads = 2;
   // Sections to run (ids "optimizers", "accuracy", "time", "distance", "ablation",
   // "beyond"); empty = all.
   std::vector<std::string> sections;
@@ -46,13 +50,20 @@ struct SectionResult {
   std::string json{};      // machine-readable results (a JSON object, as text)
   // Plots: file name (e.g. "fig4_sphere.svg") and SVG document.
   std::vector<std::pair<std::string, std::string>> plots{};
-  double seconds = 0.0;
+  double seconds = 0.0;      // wall time
+  double cpu_seconds = 0.0;  // CPU time of the process (all threads) during the section
 };
 
 struct PaperExperimentResult {
   std::vector<SectionResult> sections;
-  double total_seconds = 0.0;
+  double total_seconds = 0.0;      // wall time
+  double total_cpu_seconds = 0.0;  // CPU time of the process, all threads
   std::string command;  // how to rerun (filled by the caller)
+  // The conditions the wall times were measured under: threads used, cores seen, and the
+  // 1-minute load average (/proc/loadavg; negative when unavailable) at start and end.
+  int threads = 1;
+  unsigned cores = 0;
+  double load_at_start = -1.0, load_at_end = -1.0;
 };
 
 // `fraction` in [0, 1] of the whole run, `message` what is being done.
