@@ -38,37 +38,7 @@ void ExpectCountsConsistent(const json& counts) {
   }
 }
 
-class ReducedPaperRun : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    out_ = fs::temp_directory_path() / ("kinemo_paper_test_" + std::to_string(getpid()));
-    kinemo::experiment::PaperExperimentOptions o;
-    o.data_dir = KINEMO_TEST_DATA_DIR;
-    o.actions_dir = KINEMO_ACTIONS_DIR;
-    o.reduced = true;
-    o.sections = {"accuracy", "time", "distance", "ablation", "beyond"};
-    // An exception here must fail every test, not skip them (gtest skips on a throwing
-    // SetUpTestSuite), so it is recorded and asserted in SetUp.
-    try {
-      result_ = new kinemo::experiment::PaperExperimentResult(kinemo::experiment::RunPaperExperiments(o));
-      result_->command = "kinemo experiment paper --reduced (test)";
-      kinemo::experiment::WritePaperReport(*result_, out_);
-    } catch (const std::exception& e) {
-      setup_error_ = e.what();
-    }
-  }
-  void SetUp() override { ASSERT_TRUE(setup_error_.empty()) << setup_error_; }
-  static void TearDownTestSuite() {
-    delete result_;
-    std::error_code ec;
-    fs::remove_all(out_, ec);
-  }
-  static inline fs::path out_;
-  static inline kinemo::experiment::PaperExperimentResult* result_ = nullptr;
-  static inline std::string setup_error_;
-};
-
-TEST_F(ReducedPaperRun, WritesTheThreeOutputsAndThePlots) {
+void CheckOutputsAndPlots(const fs::path& out_) {
   for (const char* name : {"RESULTS.md", "report.html", "results.json"}) EXPECT_TRUE(fs::exists(out_ / name)) << name;
   EXPECT_TRUE(fs::exists(out_ / "plots" / "fig7_distance.svg"));
   const std::string html = ReadAll(out_ / "report.html");
@@ -82,7 +52,7 @@ TEST_F(ReducedPaperRun, WritesTheThreeOutputsAndThePlots) {
   EXPECT_NE(md.find("| joint positions relative to the pelvis |"), std::string::npos);
 }
 
-TEST_F(ReducedPaperRun, AccuraciesAreComputedFromThePredictions) {
+void CheckAccuraciesComeFromThePredictions(const fs::path& out_) {
   const json j = json::parse(ReadAll(out_ / "results.json"));
   const json& acc = j["sections"]["accuracy"];
   ASSERT_GE(acc["movements"].size(), 2u);  // bundled sample: m01 and m07
@@ -127,12 +97,40 @@ TEST_F(ReducedPaperRun, AccuraciesAreComputedFromThePredictions) {
   }
 }
 
-TEST_F(ReducedPaperRun, TimesAreMeasured) {
+void CheckTimesAreMeasured(const fs::path& out_) {
   const json j = json::parse(ReadAll(out_ / "results.json"));
   for (const auto& m : j["sections"]["time"]["movements"]) {
     EXPECT_GT(m["median_total_ms"].get<double>(), 0.0);
     EXPECT_GT(m["recordings"].get<int>(), 0);
   }
+}
+
+// One reduced run (about a minute of CPU in release) checked by every part below, in one
+// test so that ctest, which runs each test in its own process, pays for it once.
+TEST(ReducedPaperRun, WritesConsistentOutputsComputedFromThePredictions) {
+  const fs::path out = fs::temp_directory_path() / ("kinemo_paper_test_" + std::to_string(getpid()));
+  kinemo::experiment::PaperExperimentOptions o;
+  o.data_dir = KINEMO_TEST_DATA_DIR;
+  o.actions_dir = KINEMO_ACTIONS_DIR;
+  o.reduced = true;
+  o.sections = {"accuracy", "time", "distance", "ablation", "beyond"};
+  kinemo::experiment::PaperExperimentResult result = kinemo::experiment::RunPaperExperiments(o);
+  result.command = "kinemo experiment paper --reduced (test)";
+  kinemo::experiment::WritePaperReport(result, out);
+  {
+    SCOPED_TRACE("outputs and plots");
+    CheckOutputsAndPlots(out);
+  }
+  {
+    SCOPED_TRACE("accuracies");
+    CheckAccuraciesComeFromThePredictions(out);
+  }
+  {
+    SCOPED_TRACE("times");
+    CheckTimesAreMeasured(out);
+  }
+  std::error_code ec;
+  fs::remove_all(out, ec);
 }
 
 TEST(PaperExperimentOptions, RejectsUnknownSectionsAndMissingData) {
