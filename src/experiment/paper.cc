@@ -1189,7 +1189,9 @@ std::string PaperReportHtml(const PaperExperimentResult& result) {
     }
     if (table_row) {
       if (l.find("|---") == 0) continue;
-      auto cells = io::SplitFields(l.substr(1, l.size() - 2), "|", false);
+      // SplitFields returns views into its argument: keep the row alive while they are used.
+      const std::string row = l.substr(1, l.size() - 2);
+      auto cells = io::SplitFields(row, "|", false);
       const char* tag = in_table ? "td" : "th";
       if (!in_table) html += "<table>";
       in_table = true;
@@ -1200,6 +1202,8 @@ std::string PaperReportHtml(const PaperExperimentResult& result) {
       html += "<h1>" + EscapeXml(l.substr(2)) + "</h1>\n";
     } else if (l.rfind("## ", 0) == 0) {
       html += "<h2>" + EscapeXml(l.substr(3)) + "</h2>\n";
+    } else if (l.rfind("### ", 0) == 0) {
+      html += "<h3>" + EscapeXml(l.substr(4)) + "</h3>\n";
     } else if (l.rfind("![", 0) == 0) {
       const auto open = l.find('('), close = l.rfind(')');
       const std::string target = open != std::string::npos ? l.substr(open + 1, close - open - 1) : "";
