@@ -11,6 +11,8 @@
 #include "kinemo/core/error.h"
 #include "kinemo/fit/fitter.h"
 
+#include "bone_lengths_internal.h"
+
 namespace kinemo::fit {
 namespace {
 
@@ -103,16 +105,7 @@ KinematicModel RefineBoneLengths(const KinematicModel& model, const std::vector<
     if (s[s.size() / 2] > 0) lengths[j] = s[s.size() / 2];
   }
   if (options.symmetric_bone_lengths) {
-    const auto mirror = MirroredJoints(layout);
-    std::vector<double> symmetric = lengths;
-    for (int j = 0; j < n; ++j) {
-      const int m = mirror[j];
-      if (m < 0 || layout.parent(j) < 0 || layout.parent(m) < 0) continue;
-      const int pj = layout.parent(j), pm = layout.parent(m);
-      if (pj != pm && mirror[pj] != pm) continue;
-      symmetric[j] = 0.5 * (lengths[j] + lengths[m]);
-    }
-    lengths = symmetric;
+    lengths = internal::AverageMirroredBoneLengths(layout, lengths);
   }
   return KinematicModel(model.layout_ptr(), lengths, directions);
 }

@@ -10,6 +10,8 @@
 
 #include "kinemo/core/error.h"
 
+#include "bone_lengths_internal.h"
+
 namespace kinemo::fit {
 namespace {
 
@@ -396,17 +398,7 @@ KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& opt
     spread[b.child] = Median(deviation);
   }
   if (options.symmetric_bone_lengths) {
-    const auto mirror = MirroredJoints(layout);
-    std::vector<double> symmetric = lengths;
-    for (int j = 0; j < n; ++j) {
-      const int m = mirror[j];
-      if (m < 0 || layout.parent(j) < 0 || layout.parent(m) < 0) continue;
-      // Only when the parents mirror too (or are the same central joint).
-      const int pj = layout.parent(j), pm = layout.parent(m);
-      if (pj != pm && mirror[pj] != pm) continue;
-      symmetric[j] = 0.5 * (lengths[j] + lengths[m]);
-    }
-    lengths = symmetric;
+    lengths = internal::AverageMirroredBoneLengths(layout, lengths);
   }
   // Rest directions of multi-child joints: per confident frame, the Kabsch rotation from
   // the reference directions to the observed ones; observed directions rotated back and
