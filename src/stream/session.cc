@@ -27,9 +27,9 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // `bone_length_frames` frames): a performer who stays half out of view for that long
 // gets raw joints rather than a skeleton built on a guess.
 constexpr int kMaxModelAttempts = 10;
-// Progress above which a repetition counts as started (the performer has left the
-// template's starting pose by a tenth of the movement).
-constexpr double kStartedProgress = 0.1;
+// A template whose main angle moves less than this has no movement to segment: below
+// the few degrees of Kinect angle noise, a rest level and a movement cannot be told apart.
+constexpr double kMinRangeOfMotionDeg = 5.0;
 // Keeps the band normalisation finite for a template angle that never moves.
 constexpr double kMinBandDeg = 1e-3;
 
@@ -42,8 +42,17 @@ bool Fail(std::string* error, const std::string& message) {
 struct HistoryFrame {
   int frame = 0;
   double time_s = 0.0;
-  Eigen::Matrix3Xd joints;       // output layout; NaN = missing
+  Eigen::Matrix3Xd joints;       // the joints scored (SessionOptions::score_fitted_joints), output layout; NaN = missing
   Eigen::VectorXd confidences;   // output layout; 0 = missing
+  double main_deg = kNaN;        // unfiltered main angle, oriented to rise; NaN = untracked
+};
+
+// Where the main angle is in the movement (segmentation state machine, see session.h).
+enum class Phase {
+  kIdle,       // at rest; the rest level follows the lowest value
+  kMoving,     // above enter_share: a repetition is under way
+  kReturning,  // below exit_share on the way back
+  kClosing,    // back within rest_share: collecting the lead-out
 };
 
 // One sample of the angle stream on the template's uniform time grid (spec rate).
@@ -51,11 +60,6 @@ struct GridSample {
   std::int64_t index = 0;  // grid index since the session start
   double time_s = 0.0;
   Eigen::VectorXd degrees;
-};
-
-struct Candidate {
-  std::int64_t begin = 0, end = 0;  // grid indices
-  double cost = 0.0;                // U / template frames, band units
 };
 
 }  // namespace
@@ -82,9 +86,10 @@ bool SessionOptions::IsValid(std::string* error) const {
       !(one_euro_derivative_cutoff_hz > 0.0))
     return Fail(error, "One Euro settings: cutoffs must be > 0 and beta >= 0");
   if (bone_length_frames < 1) return Fail(error, "bone_length_frames must be >= 1");
-  if (!(max_cost_fraction_of_still > 0.0 && max_cost_fraction_of_still < 1.0))
-    return Fail(error, "max_cost_fraction_of_still must be in (0, 1)");
-  if (end_confirm_frames < 0) return Fail(error, "end_confirm_frames must be >= 0");
+  if (!(rest_share > 0.0 && rest_share < exit_share && exit_share < enter_share && enter_share <= 1.0))
+    return Fail(error, fmt::format("need 0 < rest_share < exit_share < enter_share <= 1, got {}, {} "
+                                   "and {}",
+                                   rest_share, exit_share, enter_share));
   if (!(min_duration_fraction > 0.0) || !(max_duration_factor > min_duration_fraction))
     return Fail(error, "need 0 < min_duration_fraction < max_duration_factor");
   if (!(history_template_lengths >= max_duration_factor))
@@ -109,14 +114,21 @@ struct Session::Impl {
 
   // Steps of Push.
   void Validate(const FrameInput& input) const;
-  void Fit(const FrameInput& input, FrameResult* result);
+  void Fit(const FrameInput& input, FrameResult* result, Eigen::Matrix3Xd* observed,
+           Eigen::VectorXd* observed_confidences);
   void TryBuildModel();
   bool ComputeAngles(const Eigen::Matrix3Xd& joints, const Eigen::VectorXd& confidences,
                      Eigen::VectorXd* degrees);
-  void FeedGrid(double time_s, const Eigen::VectorXd& degrees, FrameResult* result);
-  void MatchSample(const GridSample& sample, bool live, FrameResult* result);
-  void Accept(const Candidate& candidate, std::vector<Event>* events);
-  void UpdateProgress(FrameResult* result);
+  void FeedGrid(double time_s, const Eigen::VectorXd& degrees);
+  void MatchSample(const GridSample& sample, bool live);
+  void UpdateProgress();
+  // Segmentation on the main angle (filtered and raw, oriented to rise) of the frame just
+  // added to the history.
+  void Segment(double filtered_deg, double raw_deg, std::vector<Event>* events);
+  void StartRepetition(std::vector<Event>* events);
+  // Scores the frames from the repetition's lead-in up to `end_frame` (inclusive).
+  void CloseRepetition(int end_frame, std::vector<Event>* events);
+  double Level(double share) const { return rest_deg + share * main_range_deg; }
   void TrimHistory(double now_s);
 
   std::shared_ptr<const eval::MotionTemplate> tmpl;
@@ -150,15 +162,25 @@ struct Session::Impl {
   std::optional<double> previous_tracked_time_s;  // of the previous tracked frame
   Eigen::VectorXd previous_degrees;  // filtered, at previous_tracked_time_s
   std::optional<dtw::IncrementalSubsequenceMatcher> matcher;
-  std::int64_t matcher_base = 0;  // grid index of the matcher's frame 0
   std::deque<GridSample> grid_history;
-  std::optional<Candidate> candidate;
-  double accept_distance = 0.0;  // largest accepted U / m
-  double still_cost_ = 0.0;
-  int min_match_samples = 1, max_match_samples = 1;
+  int max_match_samples = 1;  // grid samples kept for replays after a repetition
   std::optional<double> progress;
-  bool repetition_open = false;  // a "started" event was sent for the coming repetition
-  std::int64_t last_accepted_end = -1;
+
+  // Segmentation (session.h): the template's main angle and its rest before and after the
+  // movement, then the state of the current movement.
+  int main_angle = 0;
+  bool main_rises = true;       // false: the movement lowers the angle (it is negated)
+  double main_range_deg = 0.0;  // range of motion of correct executions
+  double lead_in_s = 0.0, lead_out_s = 0.0;
+  double typical_s = 0.0;       // the template's typical duration
+  Phase phase = Phase::kIdle;
+  double rest_deg = std::numeric_limits<double>::infinity();
+  int start_frame = 0;
+  double start_time_s = 0.0;
+  double stop_time_s = 0.0;
+  int returning_min_frame = 0;
+  double returning_min_deg = 0.0;
+  int last_segment_end = -1;  // last frame of the previous scored repetition
 
   // History and state.
   std::deque<HistoryFrame> history;
@@ -238,26 +260,45 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   match_options.distance = dtw::LocalDistance::kEuclidean;
   match_options.dimension_weights = weights;
   matcher.emplace(tmpl->mean_deg, match_options);
-  // The cost of standing still: the template matched against a performer who holds its
-  // first (or last) pose throughout, per template frame, in the matcher's units. A
-  // repetition must explain the movement clearly better than that.
-  double still_cost = std::numeric_limits<double>::infinity();
-  for (const int pose : {0, tmpl->num_frames() - 1}) {
-    double total = 0.0;
-    for (int i = 0; i < tmpl->num_frames(); ++i)
-      total += std::sqrt(((tmpl->mean_deg.row(i) - tmpl->mean_deg.row(pose)).array().square() *
-                          weights.transpose().array())
-                             .sum());
-    still_cost = std::min(still_cost, total / tmpl->num_frames());
-  }
-  still_cost_ = still_cost;
-  accept_distance = options.max_cost_fraction_of_still * still_cost;
 
   const double rate_hz = tmpl->spec.rate_hz;
   grid_dt_s = 1.0 / rate_hz;
   const double typical = tmpl->typical_frames > 0 ? tmpl->typical_frames : tmpl->num_frames();
-  min_match_samples = std::max(2, static_cast<int>(std::ceil(options.min_duration_fraction * typical)));
   max_match_samples = static_cast<int>(std::ceil(options.max_duration_factor * typical));
+  typical_s = typical / rate_hz;
+
+  // The main angle: the one driving the warping path that moves most in units of its
+  // tolerance band (a large range measured against a wide band, as for an angle that is
+  // ill-defined at rest, is a poor timing signal).
+  const bool any_aligned = tmpl->alignment_weights.size() == d && tmpl->alignment_weights.maxCoeff() > 0.0;
+  const bool have_rom = tmpl->rom_mean_deg.size() == d;
+  double best = -1.0;
+  for (int a = 0; a < d; ++a) {
+    if (any_aligned && !(tmpl->alignment_weights[a] > 0.0)) continue;
+    const auto column = tmpl->mean_deg.col(a);
+    const double range = have_rom ? tmpl->rom_mean_deg[a] : column.maxCoeff() - column.minCoeff();
+    const double ratio = range / std::max(kMinBandDeg, tmpl->band_deg.col(a).mean());
+    if (ratio > best) best = ratio, main_angle = a, main_range_deg = range;
+  }
+  const auto main = tmpl->mean_deg.col(main_angle);
+  if (!(main_range_deg >= kMinRangeOfMotionDeg))
+    throw InvalidArgument(fmt::format("stream session: the main angle {} of template '{}' moves "
+                                      "{:.1f} degrees; at least {} are needed to segment "
+                                      "repetitions",
+                                      angle_names[main_angle], tmpl->spec.id, main_range_deg,
+                                      kMinRangeOfMotionDeg));
+  main_rises = main.maxCoeff() - main[0] >= main[0] - main.minCoeff();
+  // The template's own rest before and after the movement (frames within rest_share of its
+  // first / last value), in seconds of a typical execution.
+  const int m = tmpl->num_frames();
+  const double sign = main_rises ? 1.0 : -1.0;
+  const double margin = options.rest_share * main_range_deg;
+  int lead_in = 0, lead_out = 0;
+  while (lead_in < m - 1 && sign * (main[lead_in] - main[0]) <= margin) ++lead_in;
+  while (lead_out < m - 1 && sign * (main[m - 1 - lead_out] - main[m - 1]) <= margin) ++lead_out;
+  const double template_frame_s = typical / m / rate_hz;
+  lead_in_s = lead_in * template_frame_s;
+  lead_out_s = lead_out * template_frame_s;
 }
 
 void Session::Impl::Validate(const FrameInput& input) const {
@@ -341,10 +382,13 @@ void Session::Impl::TryBuildModel() {
   }
 }
 
-void Session::Impl::Fit(const FrameInput& input, FrameResult* result) {
+void Session::Impl::Fit(const FrameInput& input, FrameResult* result, Eigen::Matrix3Xd* observed_out,
+                        Eigen::VectorXd* confidences_out) {
   // The frame in the output layout (core16 conversion where needed).
-  Eigen::Matrix3Xd observed = input.positions;
-  Eigen::VectorXd confidences = input.confidences;
+  Eigen::Matrix3Xd& observed = *observed_out;
+  Eigen::VectorXd& confidences = *confidences_out;
+  observed = input.positions;
+  confidences = input.confidences;
   for (int j = 0; j < confidences.size(); ++j)
     if (confidences[j] <= 0.0) observed.col(j).setConstant(kNaN);
   if (to_core) {
@@ -396,26 +440,19 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
   FrameResult result;
   result.frame = frames;
   result.time_s = input.time_s;
-  Fit(input, &result);
+  Eigen::Matrix3Xd observed;  // the pushed joints in the output layout, NaN = missing
+  Eigen::VectorXd observed_confidences;
+  Fit(input, &result, &observed, &observed_confidences);
 
   // Tracked: enough of the joints the angles need are visible in the input.
   int visible = 0;
   for (const int j : needed_joints) visible += input.confidences[j] > 0.0;
   const bool enough = needed_joints.empty() ||
                       visible >= options.min_visible_fraction * needed_joints.size();
-  // Confidences of the output joints: the input's (fitted positions of unobserved joints
-  // are shown but not scored, so eval's confidence-aware scoring still sees them missing).
-  Eigen::VectorXd confidences;
-  if (to_core) {
-    Motion one(layout);
-    Eigen::Matrix3Xd masked = input.positions;
-    for (int j = 0; j < masked.cols(); ++j)
-      if (input.confidences[j] <= 0.0) masked.col(j).setConstant(kNaN);
-    one.AppendFrame(masked, input.confidences, 0.0);
-    confidences = ToCoreLayout(one).frame_confidences(0);
-  } else {
-    confidences = input.confidences;
-  }
+  // Angles come from the fitted joints where the input saw them (fitted positions of
+  // unobserved joints are shown but not used, so eval's confidence-aware scoring still
+  // sees them missing).
+  Eigen::VectorXd confidences = observed_confidences;
   Eigen::Matrix3Xd scored_joints = result.joints;
   for (int j = 0; j < scored_joints.cols(); ++j)
     if (confidences[j] <= 0.0 || !scored_joints.col(j).allFinite()) {
@@ -425,6 +462,15 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
 
   Eigen::VectorXd degrees;
   result.tracked = enough && ComputeAngles(scored_joints, confidences, &degrees);
+  const double sign = main_rises ? 1.0 : -1.0;
+  const double raw_main_deg = result.tracked ? sign * degrees[main_angle] : kNaN;
+  if (options.score_fitted_joints) {
+    history.push_back({frames, input.time_s, std::move(scored_joints), std::move(confidences),
+                       raw_main_deg});
+  } else {
+    history.push_back({frames, input.time_s, std::move(observed), std::move(observed_confidences),
+                       raw_main_deg});
+  }
   if (result.tracked) {
     if (filter) degrees = filter->Filter(degrees, input.time_s);
     result.angles_deg.assign(degrees.data(), degrees.data() + degrees.size());
@@ -434,7 +480,8 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
       lost = false;
       result.events.push_back({EventType::kTrackingRecovered, frames, input.time_s, std::nullopt});
     }
-    FeedGrid(input.time_s, degrees, &result);
+    FeedGrid(input.time_s, degrees);
+    Segment(sign * degrees[main_angle], raw_main_deg, &result.events);
   } else {
     result.angles_deg.assign(angle_names.size(), kNaN);
     if (++untracked_run == options.lost_after_frames) {
@@ -444,7 +491,6 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
   }
   result.progress = progress;
 
-  history.push_back({frames, input.time_s, std::move(scored_joints), std::move(confidences)});
   TrimHistory(input.time_s);
   previous_time_s = input.time_s;
   ++frames;
@@ -452,7 +498,7 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
   return result;
 }
 
-void Session::Impl::FeedGrid(double time_s, const Eigen::VectorXd& degrees, FrameResult* result) {
+void Session::Impl::FeedGrid(double time_s, const Eigen::VectorXd& degrees) {
   // Linear interpolation of the (filtered) angles onto the template's uniform time grid,
   // so the matcher sees the template's rate whatever the camera delivers. A gap in
   // tracking restarts the grid at the next tracked frame (no interpolation across it).
@@ -462,52 +508,32 @@ void Session::Impl::FeedGrid(double time_s, const Eigen::VectorXd& degrees, Fram
   if (!contiguous) {
     grid_origin_s = time_s - next_grid * grid_dt_s;
     GridSample sample{next_grid++, time_s, degrees};
-    MatchSample(sample, true, result);
+    MatchSample(sample, true);
   } else {
     while (grid_origin_s + next_grid * grid_dt_s <= time_s) {
       const double t = grid_origin_s + next_grid * grid_dt_s;
       const double w =
           (t - *previous_tracked_time_s) / (time_s - *previous_tracked_time_s);
       GridSample sample{next_grid++, t, (1.0 - w) * previous_degrees + w * degrees};
-      MatchSample(sample, true, result);
+      MatchSample(sample, true);
     }
   }
   previous_degrees = degrees;
   previous_tracked_time_s = time_s;
 }
 
-void Session::Impl::MatchSample(const GridSample& sample, bool live, FrameResult* result) {
+void Session::Impl::MatchSample(const GridSample& sample, bool live) {
   if (live) {
     grid_history.push_back(sample);
     while (!grid_history.empty() &&
            grid_history.front().index < sample.index - 2 * max_match_samples)
       grid_history.pop_front();
   }
-  const dtw::StreamingMatch match = matcher->Push(sample.degrees);
-  const std::int64_t begin = matcher_base + match.begin;
-  const std::int64_t end = matcher_base + match.end;
-  const std::int64_t length = end - begin + 1;
-  // Matches are compared by their total cost per template frame, U / m (not U / K): a
-  // path that lingers at the template's resting end keeps lowering U / K as it grows
-  // (rest matches rest cheaply), which would merge a repetition with the next one, while
-  // its total cost U only grows (SPRING ranks by U for the same reason).
-  const double cost = match.distance / matcher->template_length();
-  if (std::isfinite(cost) && cost <= accept_distance && length >= min_match_samples &&
-      length <= max_match_samples && (!candidate || cost < candidate->cost))
-    candidate = Candidate{begin, end, cost};
-  if (!live) return;
-  UpdateProgress(result);
-  if (!repetition_open && progress && *progress >= kStartedProgress) {
-    repetition_open = true;
-    result->events.push_back({EventType::kRepetitionStarted, frames, sample.time_s, std::nullopt});
-  }
-  // SPRING-style report (Sakurai et al. 2007): a candidate is final once no better match
-  // has ended within end_confirm_frames grid samples after it.
-  if (candidate && sample.index - candidate->end >= options.end_confirm_frames)
-    Accept(*candidate, &result->events);
+  matcher->Push(sample.degrees);
+  if (live) UpdateProgress();
 }
 
-void Session::Impl::UpdateProgress(FrameResult* /*result*/) {
+void Session::Impl::UpdateProgress() {
   // Open-end DTW: the template frame i whose prefix best explains the stream so far
   // (lowest path-normalised cost U(i, now) / K) is where the performer is in the movement.
   const auto& costs = matcher->column_costs();
@@ -526,38 +552,94 @@ void Session::Impl::UpdateProgress(FrameResult* /*result*/) {
   progress = static_cast<double>(best) / (tmpl->num_frames() - 1);
 }
 
-void Session::Impl::Accept(const Candidate& accepted, std::vector<Event>* events) {
-  candidate.reset();
-  // Grid indices -> times -> session frames.
-  double begin_t = kNaN, end_t = kNaN;
-  for (const auto& s : grid_history) {
-    if (s.index == accepted.begin) begin_t = s.time_s;
-    if (s.index == accepted.end) end_t = s.time_s;
+void Session::Impl::Segment(double filtered_deg, double raw_deg, std::vector<Event>* events) {
+  // Decisions on the filtered angle (one noisy frame does not start or end a movement),
+  // boundaries on the raw one (the filter lags; the segment must start where the
+  // movement does, as a recorded repetition does).
+  const HistoryFrame& now = history.back();
+  switch (phase) {
+    case Phase::kIdle:
+      rest_deg = std::min(rest_deg, filtered_deg);
+      if (filtered_deg > Level(options.enter_share)) StartRepetition(events);
+      break;
+    case Phase::kMoving:
+      if (filtered_deg < Level(options.exit_share)) {
+        phase = Phase::kReturning;
+        returning_min_deg = raw_deg;
+        returning_min_frame = now.frame;
+      }
+      break;
+    case Phase::kReturning:
+      if (raw_deg < returning_min_deg) returning_min_deg = raw_deg, returning_min_frame = now.frame;
+      if (raw_deg <= Level(options.rest_share)) {
+        phase = Phase::kClosing;
+        stop_time_s = now.time_s;
+      } else if (filtered_deg > Level(options.enter_share)) {
+        // The next repetition began before this one came back to rest: this one ends at
+        // its lowest point in between, and the next starts just after.
+        CloseRepetition(returning_min_frame, events);
+        StartRepetition(events);
+        return;
+      }
+      break;
+    case Phase::kClosing:
+      if (now.time_s >= stop_time_s + lead_out_s) {
+        CloseRepetition(now.frame, events);
+        rest_deg = filtered_deg;  // the rest level of the next repetition starts afresh
+        return;
+      }
+      if (filtered_deg > Level(options.enter_share)) {  // started again within the lead-out
+        CloseRepetition(now.frame - 1, events);
+        StartRepetition(events);
+        return;
+      }
+      break;
   }
-  // Later matches must start after this one: restart the matcher just after its end and
-  // replay the grid samples that followed it (they may be the next repetition's start).
-  matcher->Reset();
-  matcher_base = accepted.end + 1;
-  last_accepted_end = accepted.end;
-  std::vector<GridSample> replay;
-  for (const auto& s : grid_history)
-    if (s.index > accepted.end) replay.push_back(s);
-  FrameResult unused;
-  for (const auto& s : replay) MatchSample(s, false, &unused);
+  // An arm held up (or a movement that never comes back) for longer than any repetition
+  // is not one: forget it and look for the next.
+  if (phase != Phase::kIdle &&
+      now.time_s - start_time_s > options.max_duration_factor * typical_s) {
+    phase = Phase::kIdle;
+    rest_deg = filtered_deg;
+  }
+}
 
+void Session::Impl::StartRepetition(std::vector<Event>* events) {
+  // The movement's start: the last frame before now within rest_share of rest (looking
+  // back, never before the previous repetition's last frame).
+  const double rest_level = Level(options.rest_share);
+  start_frame = history.back().frame;
+  start_time_s = history.back().time_s;
+  for (auto it = history.rbegin(); it != history.rend() && it->frame > last_segment_end; ++it) {
+    start_frame = it->frame;
+    start_time_s = it->time_s;
+    if (std::isfinite(it->main_deg) && it->main_deg <= rest_level) break;
+  }
+  phase = Phase::kMoving;
+  events->push_back({EventType::kRepetitionStarted, start_frame, start_time_s, std::nullopt});
+}
+
+void Session::Impl::CloseRepetition(int end_frame, std::vector<Event>* events) {
+  phase = Phase::kIdle;
   RepetitionResult rep;
   rep.index = static_cast<int>(repetitions.size()) + 1;
   Motion segment(output_layout, tmpl->spec.rate_hz);
+  // The lead-in (the template's rest before its movement), within half a frame.
+  const double begin_s = start_time_s - lead_in_s - 0.5 * grid_dt_s;
   for (const auto& h : history) {
-    if (!(h.time_s >= begin_t - 0.5 * grid_dt_s && h.time_s <= end_t + 0.5 * grid_dt_s)) continue;
+    if (h.frame <= last_segment_end || h.time_s < begin_s || h.frame > end_frame) continue;
     if (segment.empty()) rep.start_frame = h.frame, rep.start_time_s = h.time_s;
     rep.end_frame = h.frame;
     rep.end_time_s = h.time_s;
     segment.AppendFrame(h.joints, h.confidences, h.time_s);
   }
+  // Too short to be a repetition (a twitch that crossed enter_share): not counted.
+  if (segment.num_frames() < 3 ||
+      rep.end_time_s - rep.start_time_s < options.min_duration_fraction * typical_s)
+    return;
+  last_segment_end = rep.end_frame;
   segment.metadata.action = tmpl->spec.id;
   segment.metadata.source_file = fmt::format("live repetition {}", rep.index);
-  if (segment.num_frames() < 3) return;  // nothing to score (history already trimmed)
   try {
     const eval::Evaluation evaluation = eval::Evaluate(*tmpl, segment);
     rep.score = evaluation.score;
@@ -572,11 +654,16 @@ void Session::Impl::Accept(const Candidate& accepted, std::vector<Event>* events
     rep.verdict = Verdict::kNotStandard;
     rep.feedback = {std::string("could not be scored: ") + e.what()};
   }
-  if (!repetition_open)
-    events->push_back({EventType::kRepetitionStarted, rep.start_frame, rep.start_time_s, std::nullopt});
-  repetition_open = false;
   events->push_back({EventType::kRepetitionEnded, rep.end_frame, rep.end_time_s, rep});
   repetitions.push_back(std::move(rep));
+
+  // Progress restarts with the next repetition: the matcher begins just after this one's
+  // end and is given the grid samples that followed it (the next movement's start).
+  matcher->Reset();
+  const double end_s = repetitions.back().end_time_s;
+  for (const auto& sample : grid_history)
+    if (sample.time_s > end_s) MatchSample(sample, false);
+  UpdateProgress();
 }
 
 void Session::Impl::TrimHistory(double now_s) {
@@ -586,7 +673,9 @@ void Session::Impl::TrimHistory(double now_s) {
 
 std::vector<Event> Session::Impl::Finish() {
   std::vector<Event> events;
-  if (candidate) Accept(*candidate, &events);
+  if ((phase == Phase::kReturning || phase == Phase::kClosing) && !history.empty())
+    CloseRepetition(history.back().frame, &events);
+  phase = Phase::kIdle;
   return events;
 }
 

@@ -44,9 +44,12 @@ class SessionTest : public ::testing::Test {
       input.confidences = motion.frame_confidences(f);
       results.push_back(session->Push(input));
     }
-    for (auto& e : session->Finish()) results.back().events.push_back(e);
+    const std::vector<Event> finish = session->Finish();
+    session_finish_events_ = finish.size();
+    for (const auto& e : finish) results.back().events.push_back(e);
     return results;
   }
+  static inline std::size_t session_finish_events_ = 0;  // events of the last Replay's Finish()
 };
 std::shared_ptr<const eval::MotionTemplate> SessionTest::shoulder_;
 
@@ -58,17 +61,10 @@ FrameInput InputOf(const Motion& motion, int f) {
   return input;
 }
 
-// KNOWN FAILING (issue 8, re-run 2026-12-16 on 1d0bfd9): all 8 repetitions are found now
-// (the 4-of-8 count went with fit's LLT fix), but the verdicts are not the offline ones:
-// the subsequence match starts 13-29 frames into each recording (it keeps the most
-// template-like window, so it cuts the rest and, for incorrect executions, the deviating
-// lead-in), and on those trimmed segments 2 of the 4 incorrect executions score as
-// standard (live -0.72 and -1.07 vs offline 0.56 and 2.44, threshold -0.31). Widening
-// the segment over rest poses next to the match (tried) did not fix it. Needs a
-// segmentation by movement onset/offset, not by the match's ends. Also: the last frame's
-// `repetitions` is counted before Finish(), so the check on results.back() is off by one
-// when the last repetition is closed by Finish(). Disabled, not deleted.
-TEST_F(SessionTest, DISABLED_CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
+// The segment of each live repetition runs from its movement's start minus the template's
+// lead-in to its stop plus the lead-out (session.h), so it covers its recording and is
+// scored on the same joints as offline; the verdicts must then be the offline ones.
+TEST_F(SessionTest, CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
   // Held-out subjects s08 and s09: correct and incorrect executions, back to back. (s10
   // raises the other arm than the training subjects; see the next test.)
   std::vector<Recorded> parts;
@@ -84,30 +80,56 @@ TEST_F(SessionTest, DISABLED_CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluat
   Session session(shoulder_, stream.layout_ptr());
   const auto results = Replay(&session, stream);
   std::vector<RepetitionResult> reps;
-  int started = 0;
-  for (const auto& r : results)
-    for (const auto& e : r.events) {
+  int started = 0, ended_before_finish = 0;
+  for (std::size_t f = 0; f < results.size(); ++f)
+    for (std::size_t k = 0; k < results[f].events.size(); ++k) {
+      const Event& e = results[f].events[k];
       if (e.type == EventType::kRepetitionStarted) ++started;
-      if (e.type == EventType::kRepetitionEnded) reps.push_back(*e.repetition);
+      if (e.type != EventType::kRepetitionEnded) continue;
+      reps.push_back(*e.repetition);
+      // Replay appends Finish()'s events to the last frame's, after that frame's own.
+      const bool from_finish = f + 1 == results.size() &&
+                               k >= results[f].events.size() - session_finish_events_;
+      if (!from_finish) ++ended_before_finish;
     }
   ASSERT_EQ(reps.size(), parts.size()) << "repetitions found";
   EXPECT_EQ(started, static_cast<int>(parts.size()));
   EXPECT_EQ(session.Summary().repetitions.size(), parts.size());
-  EXPECT_EQ(results.back().repetitions, static_cast<int>(parts.size()));
+  // A frame's count is of the repetitions ended by then (Finish() may close the last).
+  EXPECT_EQ(results.back().repetitions, ended_before_finish);
 
   // Each live repetition lies within its recording and gets the offline verdict.
   int frame = 0, agree_with_label = 0;
   for (std::size_t i = 0; i < parts.size(); ++i) {
     const int begin = frame, end = frame + parts[i].motion.num_frames() - 1;
     frame = end + 1;
+    // The live segment lies in its recording (give or take the rest between recordings)
+    // and covers the movement that offline counting (eval::SegmentRepetitions) finds in it;
+    // the recording's rest beyond the template's lead-in and lead-out is not included.
+    const int live_frames = reps[i].end_frame - reps[i].start_frame + 1;
     const int overlap = std::min(end, reps[i].end_frame) - std::max(begin, reps[i].start_frame) + 1;
-    EXPECT_GT(overlap, 0.8 * (end - begin + 1))
+    EXPECT_GT(overlap, 0.8 * live_frames)
         << "repetition " << i + 1 << " [" << reps[i].start_frame << ", " << reps[i].end_frame
         << "] vs recording [" << begin << ", " << end << "]";
+    // The recording's movement: where the arm is above a quarter of its height, on the
+    // offline (filtered) series of the raised arm's abduction.
+    const eval::PreparedSeries series =
+        eval::PrepareSeries(parts[i].motion, shoulder_->spec, {"right_shoulder_abduction"});
+    const auto arm = series.degrees.col(0);
+    const double quarter = arm[0] + 0.25 * (arm.maxCoeff() - arm[0]);
+    int movement_begin = -1, movement_end = -1;
+    for (int f = 0; f < arm.size(); ++f)
+      if (arm[f] > quarter) movement_end = begin + f, movement_begin = movement_begin < 0 ? begin + f : movement_begin;
+    EXPECT_LE(reps[i].start_frame, movement_begin) << "repetition " << i + 1;
+    EXPECT_GE(reps[i].end_frame, movement_end) << "repetition " << i + 1;
     const eval::Evaluation offline = eval::Evaluate(*shoulder_, parts[i].motion);
     EXPECT_EQ(reps[i].verdict == Verdict::kStandard, offline.standard)
         << "repetition " << i + 1 << ": live score " << reps[i].score << ", offline "
         << offline.score << ", threshold " << offline.threshold;
+    std::printf("repetition %zu: frames [%d, %d] of recording [%d, %d] (movement [%d, %d]), "
+                "live score %.2f, offline %.2f\n",
+                i + 1, reps[i].start_frame, reps[i].end_frame, begin, end, movement_begin,
+                movement_end, reps[i].score, offline.score);
     agree_with_label += (reps[i].verdict == Verdict::kStandard) == parts[i].correct;
   }
   std::printf("live verdicts matching the dataset's labels: %d of %zu\n", agree_with_label,

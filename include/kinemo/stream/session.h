@@ -12,9 +12,18 @@
 //   - events: repetition started / ended (with its score, verdict and feedback, eq. 13
 //     scoring of the `eval` module on the segment), tracking lost / recovered.
 //
-// Latency: results are causal; a repetition end is reported `end_confirm_frames` frames
-// (SessionOptions) after the frame where it ends, because the end of a match is only
-// known once the distance stops improving. Nothing else looks ahead.
+// Repetitions are segmented by the movement's start and stop on the template's main angle
+// (the angle that drives the warping path with the largest range of motion in units of its
+// tolerance band, e.g. right shoulder abduction for UI-PRMD m07), with the hysteresis of
+// eval::SegmentRepetitions' cycles method; each segment is then scored by eval::Evaluate
+// exactly as `kinemo eval` scores a recording (same joints, filter, DTW and threshold), so
+// a live verdict is the offline verdict of the same frames.
+//
+// Latency: results are causal. A repetition is reported started when its main angle has
+// risen past `enter_share` of the template's range (its start frame, found by looking
+// back, precedes that frame), and ended once the angle is back at rest plus the template's
+// own closing rest time (`lead-out`, from the template: about 0.2 s for m07), because a
+// segment includes the rest that a recorded repetition includes. Nothing else looks ahead.
 //
 // Thread safety: a Session is not thread-safe (callers serialise Push per session, as the
 // server does with one mutex per session); different sessions share nothing mutable and
@@ -73,20 +82,33 @@ struct SessionOptions {
   // Frames used to estimate the subject's bone lengths before the fitter starts (the
   // fitter needs fixed lengths; median over the first confident frames). 15 = 0.5 s.
   int bone_length_frames = 15;
-  // Repetition segmentation (incremental subsequence DTW of the live angles against the
-  // template, in units of the template's tolerance band): a match is a repetition when its
-  // cost per template frame is below this fraction of the cost of standing still (the
-  // template matched against its own first or last pose held throughout), and no better
-  // match ending later appears within `end_confirm_frames` grid frames. Measured on the
-  // bundled UI-PRMD m07 recordings (tests/stream): correct executions cost 0.19-0.21 of
-  // standing still, incorrect ones up to 0.45, and standing still or moving the other
-  // arm 0.95-1.0; 0.6 separates them with margin on both sides.
-  double max_cost_fraction_of_still = 0.6;
-  int end_confirm_frames = 10;
-  // A repetition must last at least this fraction of the template's duration and at most
-  // this multiple of it (people do move slower or faster than the template).
-  double min_duration_fraction = 0.4;
+  // Repetition segmentation on the main angle (see the top of this file), in shares of the
+  // template's main-angle range of motion (MotionTemplate::rom_mean_deg) above the rest
+  // level (the lowest filtered value since the previous repetition). A movement is
+  // confirmed when the angle rises above `enter_share`, is on its way back below
+  // `exit_share`, and has stopped when it is back within `rest_share`; its start is the
+  // last frame before the confirmation within `rest_share` of rest. 0.5 / 0.25 are
+  // eval::RepetitionOptions' enter/exit shares (a movement must reach half the template's
+  // range, as offline counting requires). 0.1: the boundaries sit where the movement
+  // leaves rest; Kinect v2 angle noise (a few degrees) is well below a tenth of a range
+  // of motion of 100+ degrees, and the same share measured on the template gives the rest
+  // it keeps before and after the movement (its lead-in and lead-out), which every
+  // segment gets too, so it looks like the recorded repetitions the template came from.
+  double enter_share = 0.5;
+  double exit_share = 0.25;
+  double rest_share = 0.1;
+  // A segment (lead-in to lead-out) must last at least this fraction of the template's
+  // typical duration (eval::RepetitionOptions::min_length_share: a twitch is not a
+  // repetition) and a movement at most this multiple of it (people do move slower than
+  // the template, but an arm held up for minutes is not a repetition).
+  double min_duration_fraction = 0.3;
   double max_duration_factor = 2.5;
+  // Which joints a repetition is scored on. false (default): the pushed joints (for
+  // layouts fitted as core16, converted as ToCoreLayout does), i.e. what `kinemo eval`
+  // sees when the same frames are evaluated offline, so live and offline verdicts agree.
+  // true: the fitted skeleton (smoother for noisy depth input, but a different signal
+  // from the offline evaluation of the recorded joints).
+  bool score_fitted_joints = false;
   // Frames older than this many template lengths are forgotten (bounded memory for
   // sessions that run for hours).
   double history_template_lengths = 4.0;
@@ -112,7 +134,9 @@ struct KeypointFrameInput {
 };
 
 enum class Verdict { kStandard, kNotStandard };
-std::string_view ToString(Verdict verdict);  // "standard" / "not_standard"
+// "standard" / "not standard": the one spelling of a verdict in every output (the
+// `kinemo eval --json` document, the CLI, the REST API and the web page).
+std::string_view ToString(Verdict verdict);
 
 struct RepetitionResult {
   int index = 0;           // 1-based
@@ -185,8 +209,10 @@ class Session {
   // statuses.
   FrameResult Push(const KeypointFrameInput& frame, depth::LiftSummary* lift_summary = nullptr);
 
-  // Ends the stream: a repetition still waiting for its end confirmation is closed and
-  // returned as events (e.g. when a recording is replayed to its end).
+  // Ends the stream: a repetition back at rest but still in its lead-out, or still
+  // returning to rest, is closed and scored on the frames so far and returned as events
+  // (e.g. when a recording is replayed to its end). A movement that has not started its
+  // way back is not a completed repetition and is dropped.
   std::vector<Event> Finish();
 
   const std::vector<std::string>& angle_names() const;
