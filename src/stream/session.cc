@@ -65,7 +65,7 @@ struct GridSample {
 }  // namespace
 
 std::string_view ToString(Verdict verdict) {
-  return verdict == Verdict::kStandard ? "standard" : "not_standard";
+  return verdict == Verdict::kStandard ? "standard" : "not standard";
 }
 
 std::string_view ToString(EventType type) {

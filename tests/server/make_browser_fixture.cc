@@ -11,6 +11,7 @@
 
 #include "../stream/live_test_data.h"
 #include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/evaluation_json.h"
 #include "kinemo/io/native_json.h"
 
 int main(int argc, char** argv) {
@@ -44,7 +45,9 @@ int main(int argc, char** argv) {
       std::ofstream(file) << io::FormatNativeJson(motion);
       const eval::Evaluation e = eval::Evaluate(shoulder, motion);
       expected["files"].push_back(file.string());
-      expected["verdicts"].push_back(e.standard ? "standard" : "not_standard");
+      // The verdict as `kinemo eval --json` spells it (the one spelling, docs/API.md).
+      expected["verdicts"].push_back(
+          nlohmann::json::parse(eval::EvaluationToJson(shoulder, e, {}))["verdict"]);
     }
     std::ofstream(dir / "expected.json") << expected.dump(2);
   } catch (const std::exception& e) {

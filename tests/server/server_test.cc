@@ -20,6 +20,7 @@
 #include "../stream/live_test_data.h"
 #include "kinemo/core/error.h"
 #include "kinemo/eval/evaluate.h"
+#include "kinemo/eval/evaluation_json.h"
 #include "kinemo/io/native_csv.h"
 #include "kinemo/io/native_json.h"
 
@@ -241,12 +242,8 @@ TEST_F(ServerTest, SessionLifecycle) {
               "unknown_session");
 }
 
-// KNOWN FAILING (issue 8, re-run 2026-12-16): the 4 repetitions are counted, but the
-// incorrect execution s09 e02 is judged standard live (score -1.24 vs offline 2.44,
-// threshold -0.31) for the reason given at SessionTest's
-// DISABLED_CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation (the live segment is
-// the match's window, not the recording). Disabled, not deleted.
-TEST_F(ServerTest, DISABLED_ReplayOfRealRepetitionsCountsAndJudgesThem) {
+// The same verdicts as `kinemo eval` of each recording, in the same spelling.
+TEST_F(ServerTest, ReplayOfRealRepetitionsCountsAndJudgesThem) {
   // Held-out subjects' executions back to back, streamed in batches of 15 frames.
   std::vector<Motion> parts = {ReadUiPrmd("m07", 8, 2, true), ReadUiPrmd("m07", 9, 2, false),
                                ReadUiPrmd("m07", 9, 1, true), ReadUiPrmd("m07", 8, 1, false)};
@@ -271,7 +268,9 @@ TEST_F(ServerTest, DISABLED_ReplayOfRealRepetitionsCountsAndJudgesThem) {
   for (std::size_t i = 0; i < parts.size(); ++i) {
     const json& rep = summary.body["repetition_results"][i];
     const eval::Evaluation offline = eval::Evaluate(*fixture->shoulder, parts[i]);
-    EXPECT_EQ(rep["verdict"], offline.standard ? "standard" : "not_standard")
+    // The spelling of `kinemo eval --json` (eval::EvaluationToJson), the one in docs/API.md.
+    const json offline_json = json::parse(eval::EvaluationToJson(*fixture->shoulder, offline, {}));
+    EXPECT_EQ(rep["verdict"], offline_json["verdict"])
         << "repetition " << i + 1 << ": " << rep.dump() << " offline score " << offline.score;
     EXPECT_TRUE(rep["feedback"].is_array());
   }

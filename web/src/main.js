@@ -158,14 +158,18 @@ function handleEvent(event) {
   $('rep-count').textContent = String(Math.max(state.repetitions.length, Number($('rep-count').textContent)));
   for (const chart of state.charts) chart.endRepetition();
   const item = document.createElement('li');
-  item.className = `rep ${rep.verdict}`;
+  // The API's verdict values are "standard" and "not standard" (docs/API.md); the class
+  // name cannot hold the space.
+  const standard = rep.verdict === 'standard';
+  item.className = `rep ${standard ? 'standard' : 'not-standard'}`;
   item.dataset.verdict = rep.verdict;
-  const verdict = rep.verdict === 'standard' ? 'standard' : 'not standard';
   const head = document.createElement('div');
   head.innerHTML = `<strong class="verdict"></strong> <span class="score"></span>`;
-  head.querySelector('.verdict').textContent = `#${rep.index} ${verdict}`;
+  head.querySelector('.verdict').textContent = `#${rep.index} ${rep.verdict}`;
+  // A repetition that could not be scored has a null score (its feedback says why).
+  const number = (x) => (typeof x === 'number' ? x.toFixed(3) : 'n/a');
   head.querySelector('.score').textContent =
-    `score ${rep.score.toFixed(3)} / threshold ${rep.threshold.toFixed(3)}, ` +
+    `score ${number(rep.score)} / threshold ${number(rep.threshold)}, ` +
     `${rep.start_t.toFixed(1)}–${rep.end_t.toFixed(1)} s`;
   item.append(head);
   if (rep.feedback && rep.feedback.length) {

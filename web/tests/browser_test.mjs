@@ -128,16 +128,12 @@ async function replayTest(chromium, scratch, url, fixture, out) {
         `${frames} frames shown, ${charts} angle charts`);
     check(count === fixture.verdicts.length,
       `the page shows ${count} repetitions, expected ${fixture.verdicts.length}`);
-    check(verdicts.every((v) => v === 'standard' || v === 'not_standard'),
-      `verdicts shown ${verdicts.join(',')} are not all 'standard' or 'not_standard'`);
-    // KNOWN MISMATCH (issue 8): live verdicts are not yet the offline ones. The live segment
-    // is the DTW match window, which cuts the lead-in where incorrect executions go wrong;
-    // the same cause keeps SessionTest.CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation
-    // and ServerTest.ReplayOfRealRepetitionsCountsAndJudgesThem disabled. Reported, not
-    // asserted, until segmentation follows the movement's start and stop.
-    if (JSON.stringify(verdicts) !== JSON.stringify(fixture.verdicts)) {
-      log(`KNOWN MISMATCH: live verdicts ${verdicts.join(',')} vs offline ${fixture.verdicts.join(',')}`);
-    }
+    check(verdicts.every((v) => v === 'standard' || v === 'not standard'),
+      `verdicts shown ${verdicts.join(',')} are not all 'standard' or 'not standard'`);
+    // The live verdict of each replayed repetition is the offline `kinemo eval` verdict of
+    // its recording (the fixture's expected.json, written by make_browser_fixture).
+    check(JSON.stringify(verdicts) === JSON.stringify(fixture.verdicts),
+      `live verdicts ${verdicts.join(',')} differ from the offline ones ${fixture.verdicts.join(',')}`);
     check(charts > 0, 'no angle chart was drawn');
     check(frames > 0, 'no frame result arrived on the push channel');
     const pageProblems = problems.filter((p) => !p.includes('favicon'));
