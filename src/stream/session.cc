@@ -245,8 +245,8 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   // The matcher works in band units: each angle's deviation is divided by the template's
   // mean tolerance band for it and weighted by the template's alignment weight (the
   // weights eval uses for its shared warping path), normalised to sum 1. A per-frame
-  // distance of 1 is then "one band off, on average over the weighted angles", which
-  // makes max_cost_fraction_of_still independent of the exercise's range of motion.
+  // distance of 1 is then "one band off, on average over the weighted angles", so the
+  // progress does not depend on the exercise's range of motion.
   const int d = tmpl->num_angles();
   Eigen::VectorXd weights = Eigen::VectorXd::Ones(d);
   if (tmpl->alignment_weights.size() == d && tmpl->alignment_weights.sum() > 0.0)
