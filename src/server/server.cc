@@ -101,6 +101,9 @@ struct Server::Impl {
   bool stopped = false;  // Stop() has begun
   bool joined = false;   // Stop() has finished
   int bound_port = -1;
+  // The socket httplib creates to listen on (set by the socket-options hook, which runs
+  // before its bind and listen), so Start can raise the listen backlog.
+  std::atomic<int> listen_socket{-1};
 
   void SetUpRoutes();
   // Runs `body`, turning every exception into a JSON error response.
@@ -426,9 +429,10 @@ void Server::Impl::SetUpRoutes() {
   // port and silently take half of its connections (two `kinemo serve` on 8080 would
   // both "start"). SO_REUSEADDR alone still allows a restart while old connections sit
   // in TIME_WAIT, but a port another process listens on is an error (Start throws).
-  http.set_socket_options([](socket_t sock) {
+  http.set_socket_options([this](socket_t sock) {
     int yes = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+    listen_socket = sock;
   });
   const int threads = options.worker_threads;
   http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
@@ -474,6 +478,17 @@ int Server::Start() {
     throw IoError(fmt::format("cannot listen on {}:{} (address in use or not local?)",
                               options.host, options.port));
   impl_->bound_port = port;
+  // Debian's cpp-httplib is a compiled library with CPPHTTPLIB_LISTEN_BACKLOG = 5 built in:
+  // a sixth client connecting while the listener is busy has its SYN dropped and retries
+  // after a second (the kernel's initial retransmission timeout), e.g. a class of cameras
+  // starting together. listen() again on a listening socket only changes its backlog
+  // (Linux), so it is raised to the system's limit (net.core.somaxconn).
+  const int sock = impl_->listen_socket;
+  int accepting = 0;
+  socklen_t length = sizeof(accepting);
+  if (sock >= 0 && ::getsockopt(sock, SOL_SOCKET, SO_ACCEPTCONN, &accepting, &length) == 0 &&
+      accepting)
+    ::listen(sock, SOMAXCONN);
   impl_->started = true;
   impl_->listener = std::thread([this] {
     impl_->http.listen_after_bind();

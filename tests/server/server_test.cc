@@ -1,16 +1,21 @@
 // The server started for real on an ephemeral loopback port: every endpoint, every error
 // path, the push channel, shutdown, and a replay of real UI-PRMD repetitions.
 #include "kinemo/server/server.h"
+#include "kinemo/server/load_test.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <poll.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -535,6 +540,132 @@ TEST_F(ServerTest, StopEndsOpenStreamsPromptly) {
   EXPECT_LT(seconds, 10.0);  // bounded by the keep-alive timeout, not by the stream
   EXPECT_FALSE(server_->running());
   EXPECT_FALSE(httplib::Client("127.0.0.1", port_).Get("/api/v1/health"));
+}
+
+// The kernel's count of connections dropped because a listen queue was full (TcpExt
+// ListenOverflows in /proc/net/netstat, this network namespace); -1 when unreadable.
+long ListenOverflows() {
+  std::ifstream in("/proc/net/netstat");
+  std::string names, values;
+  while (std::getline(in, names) && std::getline(in, values)) {
+    if (names.rfind("TcpExt:", 0) != 0) continue;
+    std::istringstream n(names), v(values);
+    std::string name, value;
+    while (n >> name && v >> value)
+      if (name == "ListenOverflows") return std::stol(value);
+  }
+  return -1;
+}
+
+// Many clients connecting at once (a class of cameras starting together) are all accepted:
+// with httplib's built-in listen backlog of 5 the kernel drops the SYNs beyond the queue
+// (each then waits a second for its retransmission); Server::Start raises the backlog.
+TEST_F(ServerTest, ABurstOfConnectionsOverflowsNoListenQueue) {
+  constexpr int kClients = 200;
+  const long overflows_before = ListenOverflows();
+  if (overflows_before < 0) GTEST_SKIP() << "/proc/net/netstat has no ListenOverflows";
+  std::vector<int> sockets;
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<std::uint16_t>(port_));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  for (int i = 0; i < kClients; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+    ASSERT_GE(fd, 0);
+    sockets.push_back(fd);
+    const int rc = ::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof(address));
+    ASSERT_TRUE(rc == 0 || errno == EINPROGRESS) << std::strerror(errno);
+  }
+  // Every client asks for the health document and reads its reply.
+  const std::string request =
+      "GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
+  int replies = 0;
+  std::vector<bool> sent(kClients, false), done(kClients, false);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (replies < kClients && std::chrono::steady_clock::now() < deadline) {
+    std::vector<pollfd> fds;
+    std::vector<int> which;
+    for (int i = 0; i < kClients; ++i)
+      if (!done[i]) {
+        fds.push_back({sockets[i], static_cast<short>(sent[i] ? POLLIN : POLLOUT), 0});
+        which.push_back(i);
+      }
+    ASSERT_GE(::poll(fds.data(), fds.size(), 1000), 0);
+    for (std::size_t k = 0; k < fds.size(); ++k) {
+      const int i = which[k];
+      if (!sent[i] && (fds[k].revents & POLLOUT)) {
+        sent[i] = ::send(sockets[i], request.data(), request.size(), MSG_NOSIGNAL) ==
+                  static_cast<ssize_t>(request.size());
+      } else if (sent[i] && (fds[k].revents & (POLLIN | POLLHUP))) {
+        char buffer[64] = {};
+        const ssize_t n = ::recv(sockets[i], buffer, sizeof(buffer) - 1, 0);
+        done[i] = true;
+        replies += n > 0 && std::string(buffer).rfind("HTTP/1.1 200", 0) == 0;
+      }
+    }
+  }
+  for (const int fd : sockets) ::close(fd);
+  EXPECT_EQ(replies, kClients);
+  EXPECT_EQ(ListenOverflows(), overflows_before) << "connections were dropped for a full listen queue";
+}
+
+// The load generator against the test server: each step is run `trials` times and every
+// trial streams its full schedule (sessions x rate x duration frames); a light load drops
+// nothing. Whether a step passes depends on the machine's timing, so it is not asserted.
+TEST_F(ServerTest, LoadTestRunsEveryTrialOfEveryStep) {
+  const Motion motion = ReadUiPrmd("m07", 8, 1, true);
+  LoadTestOptions options;
+  options.port = port_;
+  options.action = kAction;
+  options.layout = motion.layout().id();
+  options.session_counts = {1, 2};
+  options.trials = 2;
+  options.step_duration_s = 1.0;
+  options.max_p99_latency_ms = 1e6;  // every step passes: this checks the bookkeeping
+  std::vector<int> reported;
+  const LoadTestSummary summary =
+      RunLoadTest(options, motion, [&](const LoadTestStep& step) { reported.push_back(step.sessions); });
+  ASSERT_EQ(summary.steps.size(), 2u) << summary.message;
+  EXPECT_THAT(reported, ::testing::ElementsAre(1, 2));
+  for (const auto& step : summary.steps) {
+    ASSERT_EQ(step.trials.size(), 2u);
+    for (const auto& trial : step.trials) {
+      EXPECT_EQ(trial.frames_sent, step.sessions * 30L);
+      EXPECT_EQ(trial.frames_dropped, 0);
+      EXPECT_LE(trial.p50_ms, trial.p99_ms);
+      EXPECT_LE(trial.p99_ms, trial.max_ms);
+    }
+    EXPECT_TRUE(step.passed);
+  }
+  EXPECT_EQ(summary.largest_passing_sessions, 2);
+  EXPECT_EQ(summary.smallest_failing_sessions, 0);
+  EXPECT_THAT(summary.message, HasSubstr("largest passing: 2 sessions"));
+  // The sessions were deleted after each trial.
+  EXPECT_EQ(Get("/api/v1/health").body["sessions"], 0);
+
+  // The search: doubling until a step fails, then bisection. Nothing passes a 0.001 ms p99.
+  options.session_counts.clear();
+  options.max_p99_latency_ms = 1e-3;
+  options.trials = 1;
+  options.step_duration_s = 0.5;
+  const LoadTestSummary failing = RunLoadTest(options, motion);
+  ASSERT_EQ(failing.steps.size(), 1u);
+  EXPECT_EQ(failing.largest_passing_sessions, 0);
+  EXPECT_EQ(failing.smallest_failing_sessions, 1);
+  EXPECT_THAT(failing.message, HasSubstr("even the smallest step failed"));
+
+  // Every step passing: doubling up to max_sessions, the last step clamped to it.
+  options.max_p99_latency_ms = 1e6;
+  options.max_sessions = 3;
+  const LoadTestSummary passing = RunLoadTest(options, motion);
+  std::vector<int> counts;
+  for (const auto& step : passing.steps) counts.push_back(step.sessions);
+  EXPECT_THAT(counts, ::testing::ElementsAre(1, 2, 3));
+  EXPECT_EQ(passing.largest_passing_sessions, 3);
+
+  options.host = "192.168.1.10";
+  EXPECT_THAT([&] { RunLoadTest(options, motion); },
+              ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("not a loopback address")));
 }
 
 TEST(ServerOptionsTest, InvalidOptionsAndUnreadableTemplates) {
