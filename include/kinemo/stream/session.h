@@ -107,7 +107,9 @@ struct SessionOptions {
   // layouts fitted as core16, converted as ToCoreLayout does), i.e. what `kinemo eval`
   // sees when the same frames are evaluated offline, so live and offline verdicts agree.
   // true: the fitted skeleton (smoother for noisy depth input, but a different signal
-  // from the offline evaluation of the recorded joints).
+  // from the offline evaluation of the recorded joints, and from the raw joints the
+  // bundled templates were built on: on the 8 held-out m07 recordings of tests/stream the
+  // fitted-joint verdicts matched the offline ones for 4 of 8, the pushed joints' for 8).
   bool score_fitted_joints = false;
   // Frames older than this many template lengths are forgotten (bounded memory for
   // sessions that run for hours).
