@@ -24,6 +24,9 @@
 // back, precedes that frame), and ended once the angle is back at rest plus the template's
 // own closing rest time (`lead-out`, from the template: about 0.2 s for m07), because a
 // segment includes the rest that a recorded repetition includes. Nothing else looks ahead.
+// A movement that turns out too short (a twitch) or too long to be a repetition
+// (min_duration_fraction, max_duration_factor) has had its started event but gets no
+// ended one; the next started event begins the next attempt.
 //
 // Thread safety: a Session is not thread-safe (callers serialise Push per session, as the
 // server does with one mutex per session); different sessions share nothing mutable and
