@@ -126,8 +126,9 @@ struct Session::Impl {
   // added to the history.
   void Segment(double filtered_deg, double raw_deg, std::vector<Event>* events);
   void StartRepetition(std::vector<Event>* events);
-  // Scores the frames from the repetition's lead-in up to `end_frame` (inclusive).
-  void CloseRepetition(int end_frame, std::vector<Event>* events);
+  // Scores the frames from the repetition's lead-in up to `end_frame` (inclusive); the
+  // movement itself (without lead-in and lead-out) ended at `stop_s`.
+  void CloseRepetition(int end_frame, double stop_s, std::vector<Event>* events);
   double Level(double share) const { return rest_deg + share * main_range_deg; }
   void TrimHistory(double now_s);
 
@@ -173,12 +174,14 @@ struct Session::Impl {
   double main_range_deg = 0.0;  // range of motion of correct executions
   double lead_in_s = 0.0, lead_out_s = 0.0;
   double typical_s = 0.0;       // the template's typical duration
+  double movement_s = 0.0;      // the part of it between lead-in and lead-out
   Phase phase = Phase::kIdle;
   double rest_deg = std::numeric_limits<double>::infinity();
   int start_frame = 0;
   double start_time_s = 0.0;
   double stop_time_s = 0.0;
   int returning_min_frame = 0;
+  double returning_min_time_s = 0.0;
   double returning_min_deg = 0.0;
   int last_segment_end = -1;  // last frame of the previous scored repetition
 
@@ -299,6 +302,7 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   const double template_frame_s = typical / m / rate_hz;
   lead_in_s = lead_in * template_frame_s;
   lead_out_s = lead_out * template_frame_s;
+  movement_s = std::max(grid_dt_s, typical_s - lead_in_s - lead_out_s);
 }
 
 void Session::Impl::Validate(const FrameInput& input) const {
@@ -567,29 +571,34 @@ void Session::Impl::Segment(double filtered_deg, double raw_deg, std::vector<Eve
         phase = Phase::kReturning;
         returning_min_deg = raw_deg;
         returning_min_frame = now.frame;
+        returning_min_time_s = now.time_s;
       }
       break;
     case Phase::kReturning:
-      if (raw_deg < returning_min_deg) returning_min_deg = raw_deg, returning_min_frame = now.frame;
+      if (raw_deg < returning_min_deg) {
+        returning_min_deg = raw_deg;
+        returning_min_frame = now.frame;
+        returning_min_time_s = now.time_s;
+      }
       if (raw_deg <= Level(options.rest_share)) {
         phase = Phase::kClosing;
         stop_time_s = now.time_s;
       } else if (filtered_deg > Level(options.enter_share)) {
         // The next repetition began before this one came back to rest: this one ends at
         // its lowest point in between, and the next starts just after.
-        CloseRepetition(returning_min_frame, events);
+        CloseRepetition(returning_min_frame, returning_min_time_s, events);
         StartRepetition(events);
         return;
       }
       break;
     case Phase::kClosing:
       if (now.time_s >= stop_time_s + lead_out_s) {
-        CloseRepetition(now.frame, events);
+        CloseRepetition(now.frame, stop_time_s, events);
         rest_deg = filtered_deg;  // the rest level of the next repetition starts afresh
         return;
       }
       if (filtered_deg > Level(options.enter_share)) {  // started again within the lead-out
-        CloseRepetition(now.frame - 1, events);
+        CloseRepetition(now.frame - 1, stop_time_s, events);
         StartRepetition(events);
         return;
       }
@@ -619,7 +628,7 @@ void Session::Impl::StartRepetition(std::vector<Event>* events) {
   events->push_back({EventType::kRepetitionStarted, start_frame, start_time_s, std::nullopt});
 }
 
-void Session::Impl::CloseRepetition(int end_frame, std::vector<Event>* events) {
+void Session::Impl::CloseRepetition(int end_frame, double stop_s, std::vector<Event>* events) {
   phase = Phase::kIdle;
   RepetitionResult rep;
   rep.index = static_cast<int>(repetitions.size()) + 1;
@@ -633,9 +642,9 @@ void Session::Impl::CloseRepetition(int end_frame, std::vector<Event>* events) {
     rep.end_time_s = h.time_s;
     segment.AppendFrame(h.joints, h.confidences, h.time_s);
   }
-  // Too short to be a repetition (a twitch that crossed enter_share): not counted.
-  if (segment.num_frames() < 3 ||
-      rep.end_time_s - rep.start_time_s < options.min_duration_fraction * typical_s)
+  // Too short to be a repetition (a twitch that crossed enter_share): not counted. The
+  // movement is compared with the template's (the rest around both is not movement).
+  if (segment.num_frames() < 3 || stop_s - start_time_s < options.min_duration_fraction * movement_s)
     return;
   last_segment_end = rep.end_frame;
   segment.metadata.action = tmpl->spec.id;
@@ -674,7 +683,8 @@ void Session::Impl::TrimHistory(double now_s) {
 std::vector<Event> Session::Impl::Finish() {
   std::vector<Event> events;
   if ((phase == Phase::kReturning || phase == Phase::kClosing) && !history.empty())
-    CloseRepetition(history.back().frame, &events);
+    CloseRepetition(history.back().frame,
+                    phase == Phase::kClosing ? stop_time_s : history.back().time_s, &events);
   phase = Phase::kIdle;
   return events;
 }

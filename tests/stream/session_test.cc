@@ -153,6 +153,41 @@ TEST_F(SessionTest, StandingStillOrMovingTheOtherArmIsNotARepetition) {
   EXPECT_TRUE(still.Finish().empty());
 }
 
+// The duration limits of a repetition (SessionOptions::min_duration_fraction and
+// max_duration_factor) on a real correct execution: played four times too fast it is a
+// twitch; with the arm held at the top for ten seconds it is not a repetition either; at
+// its own pace it is one.
+TEST_F(SessionTest, TooFastOrTooLongMovementsAreNotRepetitions) {
+  const Motion motion = ReadUiPrmd("m07", 9, 2, true);
+  const auto count = [&](const std::vector<int>& frames) {
+    Session session(shoulder_, motion.layout_ptr());
+    int started = 0;
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      FrameInput input = InputOf(motion, frames[k]);
+      input.time_s = static_cast<double>(k) / 30.0;
+      for (const auto& e : session.Push(input).events) started += e.type == EventType::kRepetitionStarted;
+    }
+    session.Finish();
+    return std::make_pair(started, static_cast<int>(session.Summary().repetitions.size()));
+  };
+  std::vector<int> normal, fast, held;
+  for (int f = 0; f < motion.num_frames(); ++f) normal.push_back(f);
+  // Leading and trailing rest at the normal pace, the movement at four times its speed.
+  for (int f = 0; f < motion.num_frames(); f += 4) fast.push_back(f);
+  for (int f = 0; f < 20; ++f) fast.insert(fast.begin(), 0), fast.push_back(motion.num_frames() - 1);
+  // Up to the middle of the movement, held there for 10 s, then down.
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    held.push_back(f);
+    if (f == motion.num_frames() / 2)
+      for (int k = 0; k < 300; ++k) held.push_back(f);
+  }
+  EXPECT_EQ(count(normal), std::make_pair(1, 1));
+  const auto [fast_started, fast_counted] = count(fast);
+  EXPECT_EQ(fast_started, 1);  // it did rise past half the range
+  EXPECT_EQ(fast_counted, 0);
+  EXPECT_EQ(count(held).second, 0);
+}
+
 TEST_F(SessionTest, ProgressRisesThroughARepetitionAndAnglesAreReported) {
   const Motion motion = ReadUiPrmd("m07", 9, 2, true);
   Session session(shoulder_, motion.layout_ptr());

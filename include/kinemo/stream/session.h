@@ -100,10 +100,11 @@ struct SessionOptions {
   double enter_share = 0.5;
   double exit_share = 0.25;
   double rest_share = 0.1;
-  // A segment (lead-in to lead-out) must last at least this fraction of the template's
-  // typical duration (eval::RepetitionOptions::min_length_share: a twitch is not a
-  // repetition) and a movement at most this multiple of it (people do move slower than
-  // the template, but an arm held up for minutes is not a repetition).
+  // A movement (its start to its stop) must last at least this fraction of the template's
+  // movement (its typical duration less its lead-in and lead-out; the share is
+  // eval::RepetitionOptions::min_length_share: a twitch is not a repetition), and at most
+  // this multiple of the template's typical duration (people do move slower than the
+  // template, but an arm held up for minutes is not a repetition).
   double min_duration_fraction = 0.3;
   double max_duration_factor = 2.5;
   // Which joints a repetition is scored on. false (default): the pushed joints (for
