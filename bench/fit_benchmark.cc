@@ -106,6 +106,7 @@ BENCHMARK(BM_ColdStart)
     ->Arg(static_cast<int>(ColdStartStrategy::kZeroPose))
     ->Arg(static_cast<int>(ColdStartStrategy::kYawStarts))
     ->Arg(static_cast<int>(ColdStartStrategy::kTorsoAlignment))
+    ->Arg(static_cast<int>(ColdStartStrategy::kTorsoLimbs))
     ->Arg(static_cast<int>(ColdStartStrategy::kLmPso))
     ->Arg(static_cast<int>(ColdStartStrategy::kPsoRootRotation))
     ->Unit(benchmark::kMicrosecond);

@@ -4,6 +4,8 @@
 // generated report itself.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
+#include <map>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -40,6 +42,8 @@ struct ExperimentArgs {
   int tune_files = 1;
   // Sections 1-2 only (quick iteration on the fit itself).
   bool cmu_only = false;
+  // Sections 1 and 3 only (work on the cold start).
+  bool cold_start_only = false;
 };
 
 struct Quality {
@@ -130,6 +134,263 @@ std::string Svg(const Motion& raw, const Motion& fitted, int frame, const std::s
   return s.str();
 }
 
+// CPU time of the calling thread (the machine is shared: wall time measures the load).
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// One cold-start test frame: a corrupted frame of a yawed recording and the minimum of the
+// single-frame energy next to the truth (LM from the online tracking fit's pose).
+struct ColdStartCase {
+  std::size_t recording = 0;
+  int yaw_deg = 0, frame = 0;
+  Eigen::Matrix3Xd observed, truth, reference_positions;
+  Eigen::VectorXd confidences;
+  fit::Pose reference;
+  double reference_energy = 0, tracking_error_m = 0;
+};
+
+// Body part of a model joint for the failure analysis.
+enum class Part { kTorso, kLeftArm, kRightArm, kLeftLeg, kRightLeg };
+constexpr const char* kPartNames[] = {"torso", "left arm", "right arm", "left leg", "right leg"};
+Part PartOf(const fit::ModelJoint& j) {
+  if (!j.core) return Part::kTorso;
+  switch (*j.core) {
+    case CoreJoint::kLeftElbow:
+    case CoreJoint::kLeftWrist: return Part::kLeftArm;
+    case CoreJoint::kRightElbow:
+    case CoreJoint::kRightWrist: return Part::kRightArm;
+    case CoreJoint::kLeftKnee:
+    case CoreJoint::kLeftAnkle: return Part::kLeftLeg;
+    case CoreJoint::kRightKnee:
+    case CoreJoint::kRightAnkle: return Part::kRightLeg;
+    default: return Part::kTorso;
+  }
+}
+
+// What a cold start that missed the reference minimum found instead.
+struct FailureAnalysis {
+  std::string kind;     // short label, counted per strategy
+  std::string details;  // one table row
+};
+// A body part is "off" when its joints are this far from the reference on average: more
+// than twice the 2 cm noise per axis, far less than a flipped limb (a forearm is ~25 cm).
+constexpr double kPartOffM = 0.08;
+// The root is "turned" when its rotation differs from the reference by more than this.
+constexpr double kTurnedDeg = 45;
+// An input joint is an outlier (for the failure table) this far from the truth: above the
+// noise (2 cm per axis plus 5% bone stretch), below the corruption's outliers (20-50 cm).
+constexpr double kOutlierM = 0.15;
+
+FailureAnalysis AnalyseFailure(const fit::KinematicModel& model, const std::vector<int>& mirror,
+                               const ColdStartCase& c, const fit::Pose& pose,
+                               const Eigen::Matrix3Xd& positions, double energy) {
+  const int joints = model.num_joints();
+  double direct = 0, mirrored = 0;
+  double part_sum[5] = {0, 0, 0, 0, 0};
+  int part_count[5] = {0, 0, 0, 0, 0};
+  for (int j = 0; j < joints; ++j) {
+    const double d = (positions.col(j) - c.reference_positions.col(j)).norm();
+    direct += d;
+    const int m = mirror[j] >= 0 ? mirror[j] : j;
+    mirrored += (positions.col(j) - c.reference_positions.col(m)).norm();
+    const int p = static_cast<int>(PartOf(model.joint(j)));
+    part_sum[p] += d;
+    ++part_count[p];
+  }
+  direct /= joints;
+  mirrored /= joints;
+  const double turned =
+      Eigen::AngleAxisd(c.reference.root_rotation.transpose() * pose.root_rotation).angle() * 180 /
+      kPi;
+  std::string parts;
+  for (int p = 0; p < 5; ++p) {
+    const double mean = part_count[p] ? part_sum[p] / part_count[p] : 0;
+    if (mean > kPartOffM)
+      parts += fmt::format("{}{} {:.0f}", parts.empty() ? "" : ", ", kPartNames[p], mean * 100);
+  }
+  std::string kind;
+  if (mirrored < 0.5 * direct) kind = "left/right swap";
+  else if (turned > kTurnedDeg) kind = fmt::format("root turned ~{:.0f} deg", 45 * std::round(turned / 45));
+  else if (!parts.empty()) kind = "limb: " + parts.substr(0, parts.find_first_of("0123456789") - 1);
+  else kind = "small";
+  if (energy < c.reference_energy) kind += " (lower energy)";
+  FailureAnalysis a;
+  a.kind = kind;
+  double error = 0, reference_error = 0;
+  for (int j = 0; j < joints; ++j) {
+    error += (positions.col(j) - c.truth.col(j)).norm();
+    reference_error += (c.reference_positions.col(j) - c.truth.col(j)).norm();
+  }
+  // What the input of the frame lacks: missing joints and outliers (displaced by more than
+  // kOutlierM from the truth, the corruption's outliers are 20-50 cm).
+  std::string input;
+  for (int j = 0; j < joints; ++j) {
+    const bool missing = !c.observed.col(j).allFinite() || !(c.confidences[j] > 0);
+    const double off = missing ? 0 : (c.observed.col(j) - c.truth.col(j)).norm();
+    if (missing || off > kOutlierM)
+      input += fmt::format("{}{} {}", input.empty() ? "" : ", ", model.layout().joint_name(j),
+                           missing ? std::string("missing") : fmt::format("{:.0f} cm off", off * 100));
+  }
+  a.details = fmt::format("{} | {} | {} | {:.3f} | {:.0f} | {:.0f} | {:.0f} | {} | {:.0f} / {:.0f} | {} | {}",
+                          c.recording, c.yaw_deg, c.frame, energy / c.reference_energy, turned,
+                          direct * 1e3, mirrored * 1e3, parts.empty() ? "-" : parts,
+                          error / joints * 1e3, reference_error / joints * 1e3,
+                          input.empty() ? "-" : input, kind);
+  return a;
+}
+
+void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motion>& raws,
+                      const fit::CorruptionOptions& corruption,
+                      int frames_per_yaw, std::ostringstream& md) {
+  md << "## 3. Cold start over body yaw 0-180 deg\n\n"
+     << fmt::format(
+            "Frames: {} per recording, evenly spaced, each rotated about the vertical axis by "
+            "yaw 0, 10, ..., 180 deg and corrupted as above; the model calibrated on the "
+            "recording's corrupted frames. Time: median CPU time per cold start (thread CPU "
+            "time, single thread; the machine is shared, so wall time would measure the "
+            "load).\n\n"
+            "Two success criteria. (a) \"vs tracking\": the mean joint error of the cold-start "
+            "fit to the truth at most {:.0f} mm above that of the online tracking fit of the "
+            "same corrupted sequence at that frame; it also counts frames where the right "
+            "minimum of the single-frame energy is itself more than {:.0f} mm worse than the "
+            "tracking fit, which has the previous frames to lean on (heavily corrupted frames), "
+            "so it mixes the global stage's failures with the single-frame energy's. (b) "
+            "\"right basin\" (the target's criterion): the cold-start fit within {:.0f} mm mean "
+            "joint distance of the single-frame minimum reached by LM from the tracking fit's "
+            "pose (same energy, same tolerances): whether the global stage found the right "
+            "minimum, which is what it is for. (c) \"right basin or lower energy\": (b), or a "
+            "single-frame energy below that of the right basin's minimum: the global stage "
+            "did its job (found a deeper minimum) but the energy of this one frame prefers a "
+            "wrong pose (typically an outlier or a missing joint on the limb; see the failure "
+            "table), which no global search of that energy can fix; the tracking fit avoids "
+            "it by its smoothness term.\n\n",
+            frames_per_yaw, kColdStartMarginM * 1e3, kColdStartMarginM * 1e3,
+            kColdStartMarginM * 1e3);
+  // The cases and their reference minima do not depend on the strategy: built once.
+  std::vector<std::shared_ptr<const fit::KinematicModel>> models;
+  std::vector<ColdStartCase> cases;
+  for (std::size_t k = 0; k < truths.size(); ++k) {
+    models.push_back(
+        std::make_shared<const fit::KinematicModel>(fit::BuildKinematicModel(raws[k])));
+    fit::FitOptions ro;
+    ro.max_iterations = ro.max_cold_start_iterations;
+    ro.function_tolerance = ro.cold_start_function_tolerance;
+    fit::FrameFitter reference_fitter(models[k], ro);
+    for (int yaw_deg = 0; yaw_deg <= 180; yaw_deg += 10) {
+      const Motion yawed = Yawed(truths[k], yaw_deg * kPi / 180);
+      fit::CorruptionOptions c = corruption;
+      c.seed = 1000 + yaw_deg + 7 * k;
+      const Motion noisy = fit::CorruptMotion(yawed, c);
+      const fit::FitResult tracked = fit::FitMotion(noisy, fit::FitOptions{});
+      for (int i = 0; i < frames_per_yaw; ++i) {
+        ColdStartCase cs;
+        cs.recording = k;
+        cs.yaw_deg = yaw_deg;
+        cs.frame = (i * yawed.num_frames()) / frames_per_yaw;
+        cs.observed = noisy.frame(cs.frame);
+        cs.confidences = noisy.frame_confidences(cs.frame);
+        cs.truth = yawed.frame(cs.frame);
+        reference_fitter.FitFrom(tracked.poses[cs.frame], {&cs.observed, &cs.confidences, nullptr},
+                                 nullptr, 0.0);
+        cs.reference = reference_fitter.pose();
+        cs.reference_energy = reference_fitter.DataTerms(
+            cs.reference, {&cs.observed, &cs.confidences, nullptr}, nullptr, nullptr);
+        cs.reference_positions.resize(3, yawed.num_joints());
+        for (int j = 0; j < yawed.num_joints(); ++j) {
+          cs.reference_positions.col(j) = reference_fitter.fk().position[j];
+          cs.tracking_error_m += (tracked.fitted.position(cs.frame, j) - cs.truth.col(j)).norm();
+        }
+        cs.tracking_error_m /= yawed.num_joints();
+        cases.push_back(std::move(cs));
+      }
+    }
+  }
+  md << "| strategy | success (a) vs tracking | success (b) right basin | success (c) right basin "
+        "or lower energy | median error (mm) | median CPU time (us) | 95th percentile CPU time "
+        "(us) | failures (b) at yaw (deg) | failures (b) by kind |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
+  std::ostringstream details;
+  details << "Failures (b) of each strategy but zero_pose: recording index, yaw, frame, "
+             "single-frame energy of the cold-start fit over that of the reference minimum (< 1: "
+             "the energy prefers the wrong pose, no global search can fix it), root rotation "
+             "difference to the reference (deg), mean joint distance to the reference (mm), the "
+             "same with left and right joints swapped (mm), body parts whose joints are more "
+             "than "
+          << kPartOffM * 100 << " cm off on average (cm), mean joint error to the truth of the "
+             "cold-start fit and of the reference (mm), the frame's missing and outlier input joints, kind.\n\n"
+          << "| strategy | recording | yaw | frame | energy ratio | root turned (deg) | distance "
+             "(mm) | L/R-swapped distance (mm) | parts off (cm) | error to truth (mm) | input missing / outliers | kind |\n"
+             "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (auto strategy : {fit::ColdStartStrategy::kZeroPose, fit::ColdStartStrategy::kYawStarts,
+                        fit::ColdStartStrategy::kTorsoAlignment,
+                        fit::ColdStartStrategy::kTorsoLimbs,
+                        fit::ColdStartStrategy::kPsoRootRotation, fit::ColdStartStrategy::kLmPso}) {
+    int success = 0, basin_success = 0, lower_energy = 0, total = 0;
+    std::vector<double> errors, times;
+    std::map<int, int> basin_failures;
+    std::map<std::string, int> kinds;
+    std::vector<fit::FrameFitter> fitters;
+    std::vector<std::vector<int>> mirrors;
+    for (const auto& model : models) {
+      fit::FitOptions o;
+      o.cold_start = strategy;
+      fitters.emplace_back(model, o);
+      mirrors.push_back(fit::MirroredJoints(model->layout()));
+    }
+    for (const ColdStartCase& c : cases) {
+      fit::FrameFitter& fitter = fitters[c.recording];
+      const double t0 = ThreadCpuSeconds();
+      fitter.ColdStart({&c.observed, &c.confidences, nullptr});
+      times.push_back(ThreadCpuSeconds() - t0);
+      const int joints = static_cast<int>(c.truth.cols());
+      Eigen::Matrix3Xd positions(3, joints);
+      double e = 0, to_basin = 0;
+      for (int j = 0; j < joints; ++j) {
+        positions.col(j) = fitter.fk().position[j];
+        e += (positions.col(j) - c.truth.col(j)).norm();
+        to_basin += (positions.col(j) - c.reference_positions.col(j)).norm();
+      }
+      e /= joints;
+      to_basin /= joints;
+      errors.push_back(e);
+      ++total;
+      if (e <= c.tracking_error_m + kColdStartMarginM) ++success;
+      if (to_basin <= kColdStartMarginM) {
+        ++basin_success;
+        continue;
+      }
+      ++basin_failures[c.yaw_deg];
+      const double energy = fitter.DataTerms(fitter.pose(), {&c.observed, &c.confidences, nullptr},
+                                             nullptr, nullptr);
+      const FailureAnalysis a = AnalyseFailure(*models[c.recording], mirrors[c.recording], c,
+                                               fitter.pose(), positions, energy);
+      ++kinds[a.kind];
+      if (energy < c.reference_energy) ++lower_energy;
+      if (strategy != fit::ColdStartStrategy::kZeroPose)
+        details << "| " << fit::ToString(strategy) << " | " << a.details << " |\n";
+    }
+    std::sort(errors.begin(), errors.end());
+    std::sort(times.begin(), times.end());
+    std::string yaws, by_kind;
+    for (auto [yaw, count] : basin_failures)
+      yaws += fmt::format("{}{} (x{})", yaws.empty() ? "" : ", ", yaw, count);
+    for (const auto& [kind, count] : kinds)
+      by_kind += fmt::format("{}{} (x{})", by_kind.empty() ? "" : ", ", kind, count);
+    const int optimiser_success = basin_success + lower_energy;
+    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {:.0f} | {} | {} |\n",
+                      fit::ToString(strategy), 100.0 * success / total, success, total,
+                      100.0 * basin_success / total, basin_success, total,
+                      100.0 * optimiser_success / total, optimiser_success, total,
+                      errors[errors.size() / 2] * 1e3, times[times.size() / 2] * 1e6,
+                      times[(times.size() * 95) / 100] * 1e6, yaws.empty() ? "none" : yaws,
+                      by_kind.empty() ? "none" : by_kind);
+  }
+  md << "\n" << details.str() << "\n";
+}
+
 int RunExperiment(const ExperimentArgs& args) {
   const fs::path data(args.data);
   const fs::path cmu = data / "cmu-bvh";
@@ -166,6 +427,14 @@ int RunExperiment(const ExperimentArgs& args) {
     c.seed = seed++;
     raws.push_back(fit::CorruptMotion(truth, c));
     truths.push_back(truth);
+  }
+  if (args.cold_start_only) {
+    ColdStartSection(truths, raws, corruption, args.cold_start_frames, md);
+    std::ofstream out(args.results);
+    out << md.str();
+    if (!out) throw IoError(fmt::format("cannot write {}", args.results));
+    fmt::print("{}", md.str());
+    return kExitOk;
   }
   const int tune = std::min<int>(args.tune_files, static_cast<int>(truths.size()) - 1);
   std::vector<std::size_t> tune_set, test_set, all_set;
@@ -312,92 +581,8 @@ int RunExperiment(const ExperimentArgs& args) {
     return kExitOk;
   }
   // ---- 3. Cold start over body yaw ----
-  md << "## 3. Cold start over body yaw 0-180 deg\n\n"
-     << fmt::format(
-            "Frames: {} per recording, evenly spaced, each rotated about the vertical axis by "
-            "yaw 0, 10, ..., 180 deg and corrupted as above; the model calibrated on the "
-            "recording's corrupted frames. Success (the right minimum found): mean joint error "
-            "of the cold-start fit to the truth at most {:.0f} mm above that of the online "
-            "tracking fit of the same corrupted sequence at that frame. Time: median per cold "
-            "start (single thread, on a machine shared with other jobs).\n\n"
-            "Two success criteria. (a) \"vs tracking\": the above, the criterion of earlier "
-            "runs; it also counts frames where the right minimum of the single-frame energy is "
-            "itself more than {:.0f} mm worse than the tracking fit, which has the previous "
-            "frames to lean on (heavily corrupted frames), so it mixes the global stage's "
-            "failures with the single-frame energy's. (b) \"right basin\": the cold-start "
-            "fit within {:.0f} mm mean joint distance of the single-frame minimum reached by "
-            "LM from the tracking fit's pose (same energy, same tolerances): whether the global "
-            "stage found the right minimum, which is what it is for.\n\n",
-            args.cold_start_frames, kColdStartMarginM * 1e3, kColdStartMarginM * 1e3,
-            kColdStartMarginM * 1e3)
-     << "| strategy | success (a) vs tracking | success (b) right basin | median error (mm) | "
-        "median time (us) | failures (a) at yaw (deg) | failures (b) at yaw (deg) |\n"
-        "|---|---|---|---|---|---|---|\n";
-  for (auto strategy : {fit::ColdStartStrategy::kZeroPose, fit::ColdStartStrategy::kYawStarts,
-                        fit::ColdStartStrategy::kTorsoAlignment,
-                        fit::ColdStartStrategy::kPsoRootRotation, fit::ColdStartStrategy::kLmPso}) {
-    int success = 0, basin_success = 0, total = 0;
-    std::vector<double> errors, times;
-    std::map<int, int> failures, basin_failures;
-    for (std::size_t k = 0; k < truths.size(); ++k) {
-      auto model = std::make_shared<const fit::KinematicModel>(fit::BuildKinematicModel(raws[k]));
-      fit::FitOptions o;
-      o.cold_start = strategy;
-      fit::FrameFitter fitter(model, o);
-      // The single-frame minimum next to the truth: LM from the tracking fit's pose, on the
-      // same single-frame energy as the cold start, run to the cold-start tolerance.
-      fit::FitOptions ro = o;
-      ro.max_iterations = ro.max_cold_start_iterations;
-      ro.function_tolerance = ro.cold_start_function_tolerance;
-      fit::FrameFitter reference_fitter(model, ro);
-      for (int yaw_deg = 0; yaw_deg <= 180; yaw_deg += 10) {
-        const Motion yawed = Yawed(truths[k], yaw_deg * kPi / 180);
-        fit::CorruptionOptions c = corruption;
-        c.seed = 1000 + yaw_deg + 7 * k;
-        const Motion noisy = fit::CorruptMotion(yawed, c);
-        const fit::FitResult tracked = fit::FitMotion(noisy, fit::FitOptions{});
-        for (int i = 0; i < args.cold_start_frames; ++i) {
-          const int f = (i * yawed.num_frames()) / args.cold_start_frames;
-          const Eigen::Matrix3Xd obs = noisy.frame(f);
-          const Eigen::VectorXd conf = noisy.frame_confidences(f);
-          const auto& s = fitter.ColdStart({&obs, &conf, nullptr});
-          times.push_back(s.time_s);
-          fit::FkResult fk, reference_fk;
-          fit::ForwardKinematics(*model, fitter.pose(), &fk);
-          reference_fitter.FitFrom(tracked.poses[f], {&obs, &conf, nullptr}, nullptr, 0.0);
-          fit::ForwardKinematics(*model, reference_fitter.pose(), &reference_fk);
-          double e = 0, reference = 0, to_basin = 0;
-          for (int j = 0; j < yawed.num_joints(); ++j) {
-            e += (fk.position[j] - yawed.position(f, j)).norm();
-            reference += (tracked.fitted.position(f, j) - yawed.position(f, j)).norm();
-            to_basin += (fk.position[j] - reference_fk.position[j]).norm();
-          }
-          e /= yawed.num_joints();
-          reference /= yawed.num_joints();
-          to_basin /= yawed.num_joints();
-          errors.push_back(e);
-          ++total;
-          if (e <= reference + kColdStartMarginM) ++success;
-          else ++failures[yaw_deg];
-          if (to_basin <= kColdStartMarginM) ++basin_success;
-          else ++basin_failures[yaw_deg];
-        }
-      }
-    }
-    std::sort(errors.begin(), errors.end());
-    std::sort(times.begin(), times.end());
-    auto list = [](const std::map<int, int>& f) {
-      std::string out;
-      for (auto [yaw, count] : f) out += fmt::format("{}{} (x{})", out.empty() ? "" : ", ", yaw, count);
-      return out.empty() ? std::string("none") : out;
-    };
-    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {} | {} |\n",
-                      fit::ToString(strategy), 100.0 * success / total, success, total,
-                      100.0 * basin_success / total, basin_success, total,
-                      errors[errors.size() / 2] * 1e3, times[times.size() / 2] * 1e6,
-                      list(failures), list(basin_failures));
-  }
-  md << "\n";
+  ColdStartSection(truths, raws, corruption, args.cold_start_frames, md);
+
 
   // ---- 4. Real Kinect data ----
   md << "## 4. Real Kinect data: bone-length CV and jitter before and after fitting\n\n"
@@ -487,6 +672,8 @@ const CommandRegistration kRegistration("experiment", 40, [](CLI::App& app) -> C
                   "CMU recordings (first by name) that choose the weights; the rest are reported")
       ->check(CLI::PositiveNumber);
   cmd->add_flag("--cmu-only", args->cmu_only, "sections 1-2 only (accuracy and weights)");
+  cmd->add_flag("--cold-start-only", args->cold_start_only,
+                "section 3 only (cold start over body yaw), with the CMU header");
   cmd->add_option("--cold-start-frames", args->cold_start_frames, "frames per recording and yaw")
       ->check(CLI::PositiveNumber);
   return [args] { return RunExperiment(*args); };

@@ -20,7 +20,7 @@ struct FitArgs {
   std::string output;
   std::string mode = "online";
   std::string skeleton = "auto";
-  std::string cold_start = "torso_alignment";
+  std::string cold_start = "torso_limbs";
   std::string json_summary;
   std::string bvh;
   std::string angles;
@@ -143,9 +143,10 @@ const CommandRegistration kRegistration(30, [](CLI::App& app) -> CommandRunner {
                   "model tree: auto, input (the input layout), core16")
       ->check(CLI::IsMember({"auto", "input", "core16"}));
   cmd->add_option("--cold-start", args->cold_start,
-                  "global stage: torso_alignment, yaw_starts, zero_pose, lm_pso, pso_root_rotation")
-      ->check(CLI::IsMember(
-          {"torso_alignment", "yaw_starts", "zero_pose", "lm_pso", "pso_root_rotation"}));
+                  "global stage: torso_limbs, torso_alignment, yaw_starts, zero_pose, lm_pso, "
+                  "pso_root_rotation")
+      ->check(CLI::IsMember({"torso_limbs", "torso_alignment", "yaw_starts", "zero_pose", "lm_pso",
+                             "pso_root_rotation"}));
   cmd->add_option("--smoothness", args->smoothness, "smoothness weight w_S per rad^2")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--json-summary", args->json_summary,

@@ -27,6 +27,10 @@ constexpr double kMinDiagonal = 1e-6;
 // Step acceptance threshold on the gain ratio, as optim::LmOptions::min_gain_ratio.
 constexpr double kMinGainRatio = 1e-3;
 constexpr double kMaxDamping = 1e32;
+// A joint this far from the fit is suspect (an outlier or a wrong minimum): about three
+// times the upper end of Kinect joint noise (1-3 cm, Otte et al. 2016, PLoS ONE
+// 11:e0166532), so noise alone rarely reaches it.
+constexpr double kSuspectJointM = 0.1;
 
 Eigen::Vector3d RotationLog(const Eigen::Matrix3d& r) {
   const Eigen::AngleAxisd aa(r);
@@ -46,6 +50,53 @@ Eigen::Matrix3d Kabsch(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b,
   Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
   if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0) d(2, 2) = -1;
   return svd.matrixV() * d * svd.matrixU().transpose();
+}
+
+// Wraps an angle to (-pi, pi].
+double WrapAngle(double a) {
+  a = std::fmod(a + kPi, 2 * kPi);
+  if (a <= 0) a += 2 * kPi;
+  return a - kPi;
+}
+
+// Squared violation of an angle's anatomical range (0 inside it or without a range).
+double LimitExcess(const AngleDof& dof, double v) {
+  if (!dof.has_limit) return 0.0;
+  const double e = v > dof.upper_rad ? v - dof.upper_rad : v < dof.lower_rad ? v - dof.lower_rad : 0.0;
+  return e * e;
+}
+
+// The Euler angles (about the joint's three signed coordinate axes, `codes` as
+// KinematicModel::axis_code) of the local rotation `r`: of the two solutions of a
+// Tait-Bryan sequence, the one with the smaller violation of the anatomical ranges (then
+// the smaller angles). False when the axes are not three distinct coordinate axes.
+bool EulerFromRotation(const Eigen::Matrix3d& r, const int codes[3], const AngleDof* dofs[3],
+                       double out[3]) {
+  int axes[3];
+  for (int k = 0; k < 3; ++k) {
+    if (codes[k] == 0) return false;
+    axes[k] = std::abs(codes[k]) - 1;
+  }
+  if (axes[0] == axes[1] || axes[1] == axes[2] || axes[0] == axes[2]) return false;
+  const Eigen::Vector3d e = r.eulerAngles(axes[0], axes[1], axes[2]);
+  // R_i(a) R_j(b) R_k(c) = R_i(a + pi) R_j(pi - b) R_k(c + pi) for distinct i, j, k.
+  const Eigen::Vector3d candidates[2] = {e, Eigen::Vector3d(e[0] + kPi, kPi - e[1], e[2] + kPi)};
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector3d& c : candidates) {
+    double v[3], cost = 0.0, size = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      v[k] = WrapAngle(codes[k] > 0 ? c[k] : -c[k]);
+      cost += LimitExcess(*dofs[k], v[k]);
+      size += v[k] * v[k];
+    }
+    // Ranges first; the size only breaks ties (a factor far below any real violation).
+    cost += 1e-9 * size;
+    if (cost < best_cost) {
+      best_cost = cost;
+      for (int k = 0; k < 3; ++k) out[k] = v[k];
+    }
+  }
+  return true;
 }
 
 bool IsTorso(const ModelJoint& joint, bool is_root_child) {
@@ -71,6 +122,7 @@ std::string_view ToString(ColdStartStrategy strategy) {
     case ColdStartStrategy::kZeroPose: return "zero_pose";
     case ColdStartStrategy::kYawStarts: return "yaw_starts";
     case ColdStartStrategy::kTorsoAlignment: return "torso_alignment";
+    case ColdStartStrategy::kTorsoLimbs: return "torso_limbs";
     case ColdStartStrategy::kLmPso: return "lm_pso";
     case ColdStartStrategy::kPsoRootRotation: return "pso_root_rotation";
   }
@@ -79,12 +131,12 @@ std::string_view ToString(ColdStartStrategy strategy) {
 
 ColdStartStrategy ColdStartStrategyFromString(std::string_view name) {
   for (auto s : {ColdStartStrategy::kZeroPose, ColdStartStrategy::kYawStarts,
-                 ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kLmPso,
-                 ColdStartStrategy::kPsoRootRotation})
+                 ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kTorsoLimbs,
+                 ColdStartStrategy::kLmPso, ColdStartStrategy::kPsoRootRotation})
     if (ToString(s) == name) return s;
   throw InvalidArgument(fmt::format(
-      "unknown cold-start strategy '{}' (known: zero_pose, yaw_starts, torso_alignment, lm_pso, "
-      "pso_root_rotation)",
+      "unknown cold-start strategy '{}' (known: zero_pose, yaw_starts, torso_alignment, "
+      "torso_limbs, lm_pso, pso_root_rotation)",
       name));
 }
 
@@ -217,6 +269,16 @@ struct FrameFitter::Impl {
   FrameFitSummary summary;
   bool has_pose = false;
   Pose previous;
+  // A limb of the analytic cold start: ball joint `a` (shoulder, hip: three coordinate
+  // axes), its single child `b` a hinge (elbow, knee) with a single child `c` (wrist,
+  // ankle). `joints`: every joint `a`'s angles move; `angles`: those angles and below.
+  struct Limb {
+    int a = -1, b = -1, c = -1;
+    std::vector<int> joints, angles;
+  };
+  std::vector<Limb> limbs;
+  Pose limb_candidates[3];
+  FkResult limb_fk;
 
   Impl(std::shared_ptr<const KinematicModel> m, FitOptions o)
       : model(std::move(m)), options(std::move(o)) {
@@ -235,10 +297,12 @@ struct FrameFitter::Impl {
       const bool root_child = mj.parent >= 0 && model->joint(mj.parent).parent < 0;
       torso_weight[j] = IsTorso(mj, root_child) ? 1.0 : 0.0;
     }
+    FindLimbs();
     pose = model->RestPose();
     trial = pose;
     scratch = pose;
     previous = pose;
+    for (Pose& c : limb_candidates) c = pose;
     h.setZero(n, n);
     a.setZero(n, n);
     g.setZero(n);
@@ -536,10 +600,11 @@ struct FrameFitter::Impl {
   // One cold-start LM run from a root rotation; keeps the best (lowest median residual,
   // energy as tie-break) in `best`.
   void TryStart(const Eigen::Matrix3d& rotation, const FrameObservation& obs, FrameFitSummary* s,
-                Pose* best, FrameFitSummary* best_summary, bool* have_best) {
+                Pose* best, FrameFitSummary* best_summary, bool* have_best,
+                const Eigen::Vector3d* translation = nullptr) {
     scratch = model->RestPose();
     scratch.root_rotation = rotation;
-    scratch.root_translation = StartTranslation(obs);
+    scratch.root_translation = translation ? *translation : StartTranslation(obs);
     FrameFitSummary run;
     Solve(scratch, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
     s->iterations += run.iterations;
@@ -549,6 +614,262 @@ struct FrameFitter::Impl {
       *best_summary = run;
       *have_best = true;
     }
+  }
+
+  void FindLimbs() {
+    const SkeletonLayout& layout = model->layout();
+    for (int a = 0; a < model->num_joints(); ++a) {
+      const ModelJoint& ja = model->joint(a);
+      if (ja.kind != JointDofKind::kBall || ja.num_angles != 3) continue;
+      bool coordinate = true;
+      for (int k = 0; k < 3; ++k) coordinate = coordinate && model->axis_code(ja.first_angle + k) != 0;
+      if (!coordinate || layout.children(a).size() != 1) continue;
+      const int b = layout.children(a)[0];
+      const ModelJoint& jb = model->joint(b);
+      if (jb.kind != JointDofKind::kHinge || jb.num_angles != 1 || layout.children(b).size() != 1)
+        continue;
+      Limb limb;
+      limb.a = a;
+      limb.b = b;
+      limb.c = layout.children(b)[0];
+      for (int j = 0; j < model->num_joints(); ++j) {
+        const auto& list = model->ancestor_angles(j);
+        if (std::binary_search(list.begin(), list.end(), ja.first_angle)) limb.joints.push_back(j);
+      }
+      for (int k = 0; k < model->num_angles(); ++k)
+        if (k == ja.first_angle || k == ja.first_angle + 1 || k == ja.first_angle + 2 ||
+            std::find(limb.joints.begin(), limb.joints.end(), model->angle_joint(k)) !=
+                limb.joints.end())
+          limb.angles.push_back(k);
+      limbs.push_back(std::move(limb));
+    }
+  }
+
+  // The part of the energy a limb's angles change: data terms of its joints, range and
+  // prior terms of its angles (Energy without the other joints).
+  double LimbEnergy(const Limb& limb, const Pose& x, const FkResult& f,
+                    const FrameObservation& obs) const {
+    double ik = 0.0, depth = 0.0, limits = 0.0, prior = 0.0;
+    for (int j : limb.joints) {
+      if (!Visible(obs, j)) continue;
+      double rho = 0.0, rho_d = 0.0;
+      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m,
+                          (f.position[j] - obs.positions->col(j)).squaredNorm(), &rho, &rho_d);
+      ik += Confidence(obs, j) * rho;
+      if (obs.depth && options.depth_weight > 0) {
+        double r = 0.0;
+        if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
+      }
+    }
+    for (int k : limb.angles) {
+      limits += LimitExcess(model->angle(k), x.angles[k]);
+      prior += x.angles[k] * x.angles[k];
+    }
+    return 0.5 * (options.ik_weight * ik + options.depth_weight * depth +
+                  options.joint_limit_weight * limits + options.pose_prior_weight * prior);
+  }
+
+  // Sets the limb's ball and hinge angles in `x` (whose forward kinematics is `f`) so that
+  // the end joint c reaches its observation: the hinge angle from the distance a-c (law of
+  // cosines, within the hinge's range), the ball joint's rotation from the direction a-c;
+  // the swivel about that direction from the observed middle joint b (`use_middle`) or,
+  // without it, the swivel (of 12, every 30 deg) whose angles violate the anatomical ranges
+  // least (an unseen knee points forward). False (x unchanged) when c is not visible.
+  bool AnalyticLimb(const Limb& limb, const FkResult& f, const FrameObservation& obs,
+                    bool use_middle, Pose* x) const {
+    if (!Visible(obs, limb.c)) return false;
+    const ModelJoint& ja = model->joint(limb.a);
+    const ModelJoint& jb = model->joint(limb.b);
+    const Eigen::Matrix3d& rp = f.rotation[ja.parent];
+    const Eigen::Vector3d pa = f.position[limb.a];
+    const Eigen::Vector3d ob = jb.offset, oc = model->joint(limb.c).offset;
+    const double l1 = ob.norm(), l2 = oc.norm();
+    const Eigen::Vector3d to_c = rp.transpose() * (obs.positions->col(limb.c) - pa);
+    if (to_c.norm() < 1e-6 || l1 < 1e-6 || l2 < 1e-6) return false;
+    const double d = std::clamp(to_c.norm(), std::abs(l1 - l2) + 1e-6, l1 + l2 - 1e-6);
+    // |ob + R_h(phi) oc|^2 = d^2 with ob . R_h(phi) oc = alpha cos(phi) + beta sin(phi) + gamma.
+    const AngleDof& hinge = model->angle(jb.first_angle);
+    const Eigen::Vector3d& h = hinge.axis;
+    const double gamma = h.dot(ob) * h.dot(oc);
+    const double alpha = ob.dot(oc) - gamma, beta = ob.dot(h.cross(oc));
+    const double amplitude = std::hypot(alpha, beta);
+    if (amplitude < 1e-12) return false;
+    const double target = (d * d - l1 * l1 - l2 * l2) / 2 - gamma;
+    const double delta = std::atan2(beta, alpha);
+    const double spread = std::acos(std::clamp(target / amplitude, -1.0, 1.0));
+    double phi = WrapAngle(delta + spread);
+    const double other = WrapAngle(delta - spread);
+    if (LimitExcess(hinge, other) < LimitExcess(hinge, phi)) phi = other;
+    const Eigen::Vector3d q = ob + Eigen::AngleAxisd(phi, h) * oc;  // a -> c in a's frame
+    const Eigen::Vector3d axis = to_c.normalized();
+    const Eigen::Matrix3d r0 =
+        Eigen::Quaterniond::FromTwoVectors(q.normalized(), axis).toRotationMatrix();
+    int codes[3];
+    const AngleDof* dofs[3];
+    for (int k = 0; k < 3; ++k) {
+      codes[k] = model->axis_code(ja.first_angle + k);
+      dofs[k] = &model->angle(ja.first_angle + k);
+    }
+    double angles[3];
+    bool found = false;
+    if (use_middle && Visible(obs, limb.b)) {
+      // Swivel that brings b's component across the a-c axis onto the observed one's.
+      const Eigen::Vector3d to_b = rp.transpose() * (obs.positions->col(limb.b) - pa);
+      Eigen::Vector3d u = r0 * ob, v = to_b;
+      u -= u.dot(axis) * axis;
+      v -= v.dot(axis) * axis;
+      if (u.norm() > 1e-6 && v.norm() > 1e-6) {
+        const double psi = std::atan2(axis.dot(u.cross(v)), u.dot(v));
+        found = EulerFromRotation(Eigen::AngleAxisd(psi, axis) * r0, codes, dofs, angles);
+      }
+    }
+    if (!found) {
+      constexpr int kSwivels = 12;
+      double best = std::numeric_limits<double>::infinity();
+      for (int i = 0; i < kSwivels; ++i) {
+        double v[3];
+        if (!EulerFromRotation(Eigen::AngleAxisd(2 * kPi * i / kSwivels, axis) * r0, codes, dofs, v))
+          return false;
+        double cost = LimitExcess(*dofs[0], v[0]) + LimitExcess(*dofs[1], v[1]) +
+                      LimitExcess(*dofs[2], v[2]) + LimitExcess(hinge, phi);
+        cost += 1e-9 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        if (cost < best) {
+          best = cost;
+          std::copy(v, v + 3, angles);
+          found = true;
+        }
+      }
+    }
+    if (!found) return false;
+    for (int k = 0; k < 3; ++k) x->angles[ja.first_angle + k] = angles[k];
+    x->angles[jb.first_angle] = phi;
+    return true;
+  }
+
+  // Limb restarts after a cold start (`best`, with the torso in place): each limb set
+  // analytically (with and without its middle joint), LM from both, and per limb the
+  // candidate (of those two and `best`) with the lowest limb energy; their combination is
+  // polished by LM and kept when its energy is lower. A limb's wrong minimum (elbow or
+  // knee on the wrong side of the shoulder-wrist or hip-ankle axis, typically when the
+  // middle joint is missing or an outlier) is not reachable by LM from the right one.
+  void RefineLimbs(const FrameObservation& obs, FrameFitSummary* s, Pose* best,
+                   FrameFitSummary* best_summary) {
+    if (limbs.empty()) return;
+    ForwardKinematics(*model, *best, &limb_fk);
+    Pose& with_middle = limb_candidates[0];
+    Pose& without_middle = limb_candidates[1];
+    with_middle = *best;
+    without_middle = *best;
+    bool changed[2] = {false, false};
+    for (const Limb& limb : limbs) {
+      changed[0] = AnalyticLimb(limb, limb_fk, obs, true, &with_middle) || changed[0];
+      changed[1] = AnalyticLimb(limb, limb_fk, obs, false, &without_middle) || changed[1];
+    }
+    // Candidates 0, 1 become LM results; `best` is the third.
+    double candidate_cost[2] = {std::numeric_limits<double>::infinity(),
+                                std::numeric_limits<double>::infinity()};
+    for (int c = 0; c < 2; ++c) {
+      if (!changed[c]) continue;
+      FrameFitSummary run;
+      Solve(limb_candidates[c], obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
+      s->iterations += run.iterations;
+      limb_candidates[c] = pose;
+      candidate_cost[c] = run.final_cost;
+    }
+    if (!changed[0] && !changed[1]) return;
+    // Per limb the lowest limb energy; the torso from the lowest total energy.
+    Pose& combined = limb_candidates[2];
+    int base = -1;  // -1: best
+    double base_cost = best_summary->final_cost;
+    for (int c = 0; c < 2; ++c)
+      if (candidate_cost[c] < base_cost) base_cost = candidate_cost[c], base = c;
+    combined = base < 0 ? *best : limb_candidates[base];
+    bool mixed = false;
+    FkResult& other_fk = fk[1 - current];
+    for (const Limb& limb : limbs) {
+      int winner = -1;  // limb_fk is still that of best
+      double lowest = LimbEnergy(limb, *best, limb_fk, obs);
+      for (int c = 0; c < 2; ++c) {
+        if (!std::isfinite(candidate_cost[c])) continue;
+        ForwardKinematics(*model, limb_candidates[c], &other_fk);
+        const double e = LimbEnergy(limb, limb_candidates[c], other_fk, obs);
+        if (e < lowest) lowest = e, winner = c;
+      }
+      if (winner == base) continue;
+      const Pose& from = winner < 0 ? *best : limb_candidates[winner];
+      for (int k : limb.angles) combined.angles[k] = from.angles[k];
+      mixed = true;
+    }
+    FrameFitSummary run;
+    if (mixed) {
+      Solve(combined, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
+      s->iterations += run.iterations;
+    } else if (base >= 0) {
+      pose = combined;
+      ForwardKinematics(*model, pose, &fk[current]);
+      run.final_cost = base_cost;
+    } else {
+      return;
+    }
+    if (run.final_cost < best_summary->final_cost) {
+      Residuals(fk[current], obs, &run);
+      *best = pose;
+      *best_summary = run;
+    }
+  }
+
+  // Whether the root and its children (pelvis, hips, lower spine) are all visible and
+  // within kSuspectJointM of `x`'s: then they fix the root orientation. Otherwise a pelvis
+  // turned by up to ~90 deg about the spine, the rest of the body compensating through the
+  // hips and chest, is a separate minimum (seen with a hip missing or displaced) and the
+  // yaw starts run as well.
+  bool PelvisWellObserved(const FrameObservation& obs, const Pose& x) {
+    FkResult& f = fk[1 - current];
+    ForwardKinematics(*model, x, &f);
+    for (int j = 0; j < model->num_joints(); ++j) {
+      const int parent = model->joint(j).parent;
+      if (parent >= 0 && model->joint(parent).parent >= 0) continue;
+      if (!Visible(obs, j) || (f.position[j] - obs.positions->col(j)).norm() > kSuspectJointM)
+        return false;
+    }
+    return true;
+  }
+
+  // The rest torso (root, its children and the torso joints among the grandchildren)
+  // aligned to the observed one by weighted Procrustes (rotation and translation, so a
+  // missing pelvis does not shift the centre): the root pose of the analytic cold start.
+  bool TorsoProcrustes(const FrameObservation& obs, Eigen::Matrix3d* rotation,
+                       Eigen::Vector3d* translation) {
+    const Pose rest = model->RestPose();
+    FkResult& rf = fk[1 - current];
+    ForwardKinematics(*model, rest, &rf);
+    const int joints = model->num_joints();
+    double total = 0.0;
+    Eigen::Vector3d from_centre = Eigen::Vector3d::Zero(), to_centre = Eigen::Vector3d::Zero();
+    int used = 0;
+    for (int j = 0; j < joints; ++j) {
+      if (!(Visible(obs, j) && torso_weight[j] > 0)) continue;
+      const double w = torso_weight[j] * Confidence(obs, j);
+      from_centre += w * rf.position[j];
+      to_centre += w * obs.positions->col(j);
+      total += w;
+      ++used;
+    }
+    if (used < 3 || !(total > 0)) return false;
+    from_centre /= total;
+    to_centre /= total;
+    Eigen::Matrix3Xd from(3, joints), to(3, joints);
+    Eigen::VectorXd w = Eigen::VectorXd::Zero(joints);
+    for (int j = 0; j < joints; ++j) {
+      from.col(j) = rf.position[j] - from_centre;
+      to.col(j) = Visible(obs, j) ? Eigen::Vector3d(obs.positions->col(j) - to_centre)
+                                  : Eigen::Vector3d::Zero();
+      if (Visible(obs, j) && torso_weight[j] > 0) w[j] = torso_weight[j] * Confidence(obs, j);
+    }
+    *rotation = Kabsch(from, to, w);
+    // Rest root at the origin: its world position is where the alignment puts the origin.
+    *translation = to_centre - *rotation * from_centre;
+    return true;
   }
 
   // Pose from a PSO vector: translation, root rotation vector, angles.
@@ -627,11 +948,11 @@ struct FrameFitter::Impl {
     Pose best = pose;
     FrameFitSummary best_summary;
     bool have_best = false;
-    auto yaw_starts = [&] {
+    auto yaw_starts = [&](const Eigen::Vector3d* translation = nullptr) {
       for (int k = 0; k < options.yaw_starts; ++k) {
         const double yaw = 2.0 * kPi * k / options.yaw_starts;
         TryStart(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix(), obs, s,
-                 &best, &best_summary, &have_best);
+                 &best, &best_summary, &have_best, translation);
       }
     };
     switch (options.cold_start) {
@@ -663,6 +984,19 @@ struct FrameFitter::Impl {
         if (used >= 2) rotation = Kabsch(from, to, w);
         TryStart(rotation, obs, s, &best, &best_summary, &have_best);
         if (!(best_summary.median_residual_m <= options.tracking_loss_rms_m)) yaw_starts();
+        break;
+      }
+      case ColdStartStrategy::kTorsoLimbs: {
+        Eigen::Matrix3d rotation;
+        Eigen::Vector3d translation;
+        const bool aligned = TorsoProcrustes(obs, &rotation, &translation);
+        if (aligned) TryStart(rotation, obs, s, &best, &best_summary, &have_best, &translation);
+        // Yaw starts when tracking is still lost or the pelvis orientation is weakly
+        // determined (from the aligned root position, which a missing pelvis does not move).
+        if (!have_best || !(best_summary.median_residual_m <= options.tracking_loss_rms_m) ||
+            !PelvisWellObserved(obs, best))
+          yaw_starts(aligned ? &translation : nullptr);
+        RefineLimbs(obs, s, &best, &best_summary);
         break;
       }
       case ColdStartStrategy::kLmPso:

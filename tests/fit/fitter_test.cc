@@ -1,7 +1,9 @@
 #include "kinemo/fit/fitter.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <map>
 #include <random>
 
 #include <gmock/gmock.h>
@@ -76,8 +78,8 @@ TEST(FrameFitter, ColdStartFindsTheBodyAtEveryYaw) {
   auto model = testing::AdultCoreModel();
   std::mt19937_64 rng(13);
   for (ColdStartStrategy strategy :
-       {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kYawStarts,
-        ColdStartStrategy::kPsoRootRotation}) {
+       {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kTorsoLimbs,
+        ColdStartStrategy::kYawStarts, ColdStartStrategy::kPsoRootRotation}) {
     int success = 0, total = 0;
     for (int yaw_deg = 0; yaw_deg < 360; yaw_deg += 20) {
       const Pose truth = testing::PlausiblePose(*model, 0.5, yaw_deg * kDeg, &rng);
@@ -91,6 +93,47 @@ TEST(FrameFitter, ColdStartFindsTheBodyAtEveryYaw) {
     }
     EXPECT_EQ(success, total) << ToString(strategy);
   }
+}
+
+// Bent elbows and knees with the elbow and knee joints missing: only wrists and ankles say
+// where the limbs are, so a limb can settle with its middle joint on the wrong side of the
+// shoulder-wrist or hip-ankle axis (a local minimum). The analytic limb restarts of
+// kTorsoLimbs reach the observed wrists and ankles.
+TEST(FrameFitter, TorsoLimbsReachesWristsAndAnklesWithElbowsAndKneesMissing) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> bend(1.0, 1.8);  // hinge flexion, rad
+  const int hidden[] = {6, 7, 12, 13};                     // elbows, knees (core order)
+  std::map<ColdStartStrategy, int> reached;
+  const int trials = 24;
+  for (int trial = 0; trial < trials; ++trial) {
+    Pose truth = testing::PlausiblePose(*model, 0.8, trial * 15 * kDeg, &rng);
+    for (int j : hidden) truth.angles[model->joint(j).first_angle] = bend(rng);
+    const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+    Eigen::Matrix3Xd observed = clean;
+    for (int j : hidden) observed.col(j).setConstant(std::nan(""));
+    for (ColdStartStrategy strategy :
+         {ColdStartStrategy::kTorsoAlignment, ColdStartStrategy::kTorsoLimbs}) {
+      FitOptions options;
+      options.cold_start = strategy;
+      FrameFitter fitter(model, options);
+      ASSERT_TRUE(fitter.ColdStart({&observed, nullptr, nullptr}).fitted());
+      const Eigen::Matrix3Xd fitted = testing::Positions(*model, fitter.pose());
+      double worst = 0.0;
+      for (int j = 0; j < model->num_joints(); ++j)
+        if (observed.col(j).allFinite()) worst = std::max(worst, (fitted.col(j) - clean.col(j)).norm());
+      // Exact observations: the right minimum has zero residual; 2 cm allows for the pose
+      // prior and the soft ranges.
+      if (worst < 0.02) ++reached[strategy];
+    }
+  }
+  EXPECT_EQ(reached[ColdStartStrategy::kTorsoLimbs], trials);
+  // The case needs the restarts: without them (torso_alignment) limbs stay in the wrong
+  // minimum (9 of 24 reached when this was written).
+  EXPECT_LT(reached[ColdStartStrategy::kTorsoAlignment], trials);
+  std::printf("torso_alignment %d, torso_limbs %d of %d\n",
+              reached[ColdStartStrategy::kTorsoAlignment], reached[ColdStartStrategy::kTorsoLimbs],
+              trials);
 }
 
 TEST(FrameFitter, PapersLmPsoRunsAndImprovesOnItsStart) {

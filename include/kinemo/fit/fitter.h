@@ -48,8 +48,17 @@ enum class ColdStartStrategy {
   kYawStarts,
   // The root orientation in closed form: Kabsch alignment of the rest torso (root, its
   // children and grandchildren) to the observed one, then LM; yaw starts as a fallback
-  // when the result's residual says tracking is still lost. The default.
+  // when the result's residual says tracking is still lost.
   kTorsoAlignment,
+  // Torso by Procrustes (rotation and translation: a missing pelvis does not matter),
+  // LM, yaw starts as a fallback as above, then limb restarts: each shoulder-elbow-wrist
+  // and hip-knee-ankle chain set analytically (two-bone inverse kinematics to the observed
+  // end joint, the swivel from the observed middle joint or, without it, from the
+  // anatomical ranges), LM from those, and per limb the lowest-energy result. The yaw
+  // starts also run when the pelvis is weakly observed (root or a hip missing or > 10 cm
+  // off): a pelvis turned ~90 deg, compensated by hips and chest, is then a separate
+  // minimum. The default (docs/results/fit.md, section 3).
+  kTorsoLimbs,
   // The paper's LM-PSO (METHOD.md step 3, Fig. 1): PSO over all variables (translation
   // within +-pso_translation_range_m of the observed root, root rotation vector, angles
   // within their anatomical ranges), its global best refined by LM, the result seeding
@@ -147,7 +156,7 @@ struct FitOptions {
   // (the median, not the RMS: a few outlier joints must not trigger a restart): 6 cm is
   // about twice the noise of Kinect joints (Otte et al. 2016).
   double tracking_loss_rms_m = 0.06;
-  ColdStartStrategy cold_start = ColdStartStrategy::kTorsoAlignment;
+  ColdStartStrategy cold_start = ColdStartStrategy::kTorsoLimbs;
   // Root-yaw starts for kYawStarts (and the kTorsoAlignment fallback): 8 = every 45 deg.
   int yaw_starts = 8;
   // PSO budget of kLmPso / kPsoRootRotation per round (optim::PsoOptions for the rest:
