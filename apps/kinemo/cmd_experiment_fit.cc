@@ -259,8 +259,9 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
             "tracking fit, which has the previous frames to lean on (heavily corrupted frames), "
             "so it mixes the global stage's failures with the single-frame energy's. (b) "
             "\"right basin\" (the target's criterion): the cold-start fit within {:.0f} mm mean "
-            "joint distance of the single-frame minimum reached by LM from the tracking fit's "
-            "pose (same energy, same tolerances): whether the global stage found the right "
+            "joint distance of the single-frame minimum reached by LM from the truth (the model "
+            "fitted to the clean frame, started from the online tracking fit's pose; same energy "
+            "and tolerances as the cold start): whether the global stage found the right "
             "minimum, which is what it is for. (c) \"right basin or lower energy\": (b), or a "
             "single-frame energy below that of the right basin's minimum: the global stage "
             "did its job (found a deeper minimum) but the energy of this one frame prefers a "
@@ -292,9 +293,14 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
         cs.frame = (i * yawed.num_frames()) / frames_per_yaw;
         cs.observed = noisy.frame(cs.frame);
         cs.confidences = noisy.frame_confidences(cs.frame);
-        cs.truth = yawed.frame(cs.frame);
-        reference_fitter.FitFrom(tracked.poses[cs.frame], {&cs.observed, &cs.confidences, nullptr},
-                                 nullptr, 0.0);
+        cs.truth = yawed.frame(cs.frame);  // CMU: no missing joints
+        // The truth as a pose of the model: LM on the clean frame from the tracking fit's pose
+        // (not the tracking pose itself: where tracking starts, at the first frame, it is a
+        // cold start, which would make the reference depend on the strategy under test).
+        reference_fitter.FitFrom(tracked.poses[cs.frame], {&cs.truth, nullptr, nullptr}, nullptr,
+                                 0.0);
+        const fit::Pose truth_pose = reference_fitter.pose();
+        reference_fitter.FitFrom(truth_pose, {&cs.observed, &cs.confidences, nullptr}, nullptr, 0.0);
         cs.reference = reference_fitter.pose();
         cs.reference_energy = reference_fitter.DataTerms(
             cs.reference, {&cs.observed, &cs.confidences, nullptr}, nullptr, nullptr);
