@@ -557,6 +557,19 @@ int RunExperiment(const ExperimentArgs& args) {
     o.function_tolerance = tol;
     sweep_row(fmt::format("function_tolerance {}", tol), o);
   }
+  // Batch: the robust loss's scale (online pass and joint solve alike).
+  for (double scale : {0.03, 0.05, 0.07, 0.1}) {
+    fit::FitOptions o;
+    o.mode = fit::FitMode::kBatch;
+    o.ik_loss_scale_m = scale;
+    sweep_row(fmt::format("batch: ik_loss cauchy scale {} m", scale), o);
+  }
+  for (double w : {0.0, 1e-4, 1e-3}) {
+    fit::FitOptions o;
+    o.mode = fit::FitMode::kBatch;
+    o.pose_prior_weight = w;
+    sweep_row(fmt::format("batch: pose_prior_weight {}", w), o);
+  }
   for (fit::FitMode mode : {fit::FitMode::kOnline, fit::FitMode::kBatch})
     for (int rounds : {0, 1, 2}) {
       fit::FitOptions o;
