@@ -408,7 +408,8 @@ int RunExperiment(const ExperimentArgs& args) {
   std::sort(bvh_files.begin(), bvh_files.end());
   std::ostringstream md;
   md << "# Skeleton fit: validation results\n\n"
-     << "Produced by `kinemo experiment fit --data " << args.data << "` (src: "
+     << "Produced by `kinemo experiment fit --data " << args.data << " --out " << args.out
+     << "` (src: "
      << "apps/kinemo/cmd_experiment_fit.cc, protocol in include/kinemo/fit/validation.h). "
      << "Do not edit by hand; rerun the command.\n\n";
 
