@@ -38,9 +38,10 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
   if (series.names != t.angles)
     throw InvalidArgument("compare: the series was prepared with other angles than the template's");
   const int m = t.num_frames(), num_angles = t.num_angles();
-  const Eigen::MatrixXd x = internal::ApplyOffset(t.spec, series.degrees, t.mean_deg);
-  // The execution on the template's branch but without the offset removal (start pose).
+  // The execution on the template's branch but without the offset removal (start pose),
+  // then with it (aligned once: the offset does not change the branch).
   const Eigen::MatrixXd on_branch = internal::AlignBranches(series.degrees, t.mean_deg);
+  const Eigen::MatrixXd x = internal::ApplyStartOffset(t.spec, on_branch, t.mean_deg);
   Comparison c;
   dtw::DtwOptions path_options = internal::SpecDtwOptions(t.spec, true);
   path_options.dimension_weights = t.alignment_weights;
@@ -50,7 +51,8 @@ Comparison Compare(const MotionTemplate& t, const PreparedSeries& series) {
   // Paper eq. 13: every angle warped on its own.
   const auto groups = dtw::DtwPerGroup(x, t.mean_deg, dtw::OneGroupPerColumn(num_angles),
                                        internal::SpecDtwOptions(t.spec, false));
-  const Eigen::VectorXd rom = internal::RangeOfMotion(x);
+  c.rom_deg = internal::RangeOfMotion(x);
+  const Eigen::VectorXd& rom = c.rom_deg;
   c.components.resize(num_angles, kNumComponents);
   std::map<std::string, double> spec_weight;
   for (const auto& a : t.spec.angles) spec_weight[a.name] = a.weight;
@@ -161,7 +163,7 @@ Evaluation EvaluatePrepared(const MotionTemplate& t, const PreparedSeries& serie
   e.threshold = model.omega;
   e.standard = e.score <= e.threshold;
   e.dk_weighted_sum = e.comparison.dk_weighted_sum;
-  const Eigen::VectorXd rom = internal::RangeOfMotion(internal::ApplyOffset(t.spec, series.degrees, t.mean_deg));
+  const Eigen::VectorXd& rom = e.comparison.rom_deg;
   for (int a = 0; a < t.num_angles(); ++a) {
     AngleReport r;
     r.angle = t.angles[a];

@@ -67,7 +67,9 @@ std::optional<BodyFrame> PelvisWorld(const CorePose& q, double min_length) {
 std::optional<double> PlanarAngle(const Eigen::Vector3d& v, const Eigen::Vector3d& zero_axis,
                                   const Eigen::Vector3d& positive_axis, double min_length) {
   const double x = v.dot(zero_axis), y = v.dot(positive_axis);
-  if (std::hypot(x, y) < min_length) return std::nullopt;
+  // Squared lengths, not std::hypot: hypot guards against overflow that metre-scale
+  // coordinates cannot reach and was ~6% of an evaluation (bench/eval_benchmark, perf).
+  if (x * x + y * y < min_length * min_length) return std::nullopt;
   return std::atan2(y, x) * kRadToDeg;
 }
 

@@ -78,7 +78,11 @@ Eigen::RowVectorXd CircularMeanOfMedians(const std::vector<const Eigen::MatrixXd
 
 Eigen::MatrixXd ApplyOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution_in,
                             const Eigen::MatrixXd& template_mean) {
-  const Eigen::MatrixXd execution = AlignBranches(execution_in, template_mean);
+  return ApplyStartOffset(spec, AlignBranches(execution_in, template_mean), template_mean);
+}
+
+Eigen::MatrixXd ApplyStartOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution,
+                                 const Eigen::MatrixXd& template_mean) {
   if (spec.offset == OffsetMode::kNone) return execution;
   // The starting pose: the first frames (0.1 s at 30 Hz) of both.
   constexpr int kPoseFrames = 3;
@@ -93,10 +97,21 @@ Eigen::VectorXd RangeOfMotion(const Eigen::MatrixXd& x) {
   Eigen::VectorXd rom(x.cols());
   std::vector<double> v;
   for (int c = 0; c < x.cols(); ++c) {
+    if (x.rows() == 0) {
+      rom[c] = 0.0;
+      continue;
+    }
     v.assign(x.col(c).data(), x.col(c).data() + x.rows());
-    std::sort(v.begin(), v.end());
-    const auto at = [&](double q) { return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))]; };
-    rom[c] = v.empty() ? 0.0 : at(0.95) - at(0.05);
+    // Two order statistics by selection (O(n)) rather than a full sort: this runs on
+    // every evaluation (bench/eval_benchmark) and a sort was ~8% of it.
+    const auto rank = [&](double q) { return static_cast<size_t>(std::lround(q * (v.size() - 1))); };
+    const size_t lo = rank(0.05), hi = rank(0.95);
+    std::nth_element(v.begin(), v.begin() + hi, v.end());
+    const double high = v[hi];
+    // After the first selection every element before `hi` is <= v[hi], so the low
+    // percentile lies in that prefix.
+    std::nth_element(v.begin(), v.begin() + lo, v.begin() + hi + 1);
+    rom[c] = high - v[lo];
   }
   return rom;
 }

@@ -38,6 +38,10 @@ Eigen::RowVectorXd CircularMeanOfMedians(const std::vector<const Eigen::MatrixXd
 // after AlignBranches.
 Eigen::MatrixXd ApplyOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution,
                             const Eigen::MatrixXd& template_mean);
+// Only the offset part of ApplyOffset, for an execution already on the template's
+// branches (AlignBranches), so a caller that needs both does not align twice.
+Eigen::MatrixXd ApplyStartOffset(const ActionSpec& spec, const Eigen::MatrixXd& execution_on_branch,
+                                 const Eigen::MatrixXd& template_mean);
 
 // Range of motion per column: 95th minus 5th percentile (robust to single-frame spikes).
 Eigen::VectorXd RangeOfMotion(const Eigen::MatrixXd& x);

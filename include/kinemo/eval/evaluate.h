@@ -31,6 +31,7 @@ struct Comparison {
   Eigen::MatrixXd aligned_deg;    // template frames x angles: execution mapped onto the template axis
   Eigen::MatrixXd deviation_deg;  // aligned - template
   Eigen::MatrixXd components;     // angles x ComponentNames()
+  Eigen::VectorXd rom_deg;        // per angle: the execution's range of motion (RangeOfMotion)
   double duration_log_ratio = 0;  // log(execution frames / template typical frames)
   double dk_weighted_sum = 0;     // sum_j W_j D_j / K_j with the spec's W_j (paper eq. 13, degrees)
 };
