@@ -130,6 +130,7 @@ ActionSpec ParseActionSpecJson(const std::string& json_text, const std::string& 
   spec.description = Get<std::string>(j, "description", "", source_name);
   spec.dataset_movement = Get<std::string>(j, "dataset_movement", "", source_name);
   spec.generic = Get<bool>(j, "generic", false, source_name);
+  spec.mirror_to_active_side = Get<bool>(j, "mirror_to_active_side", false, source_name);
   if (spec.generic && !j.contains("angles")) spec.angles = ActionSpec::Generic().angles;
   if (j.contains("angles")) {
     if (!j["angles"].is_array()) throw ParseError(source_name, {}, "'angles' must be an array");
@@ -210,6 +211,7 @@ std::string ActionSpecToJson(const ActionSpec& spec) {
   j["description"] = spec.description;
   if (!spec.dataset_movement.empty()) j["dataset_movement"] = spec.dataset_movement;
   j["generic"] = spec.generic;
+  j["mirror_to_active_side"] = spec.mirror_to_active_side;
   j["angles"] = json::array();
   for (const auto& a : spec.angles) j["angles"].push_back({{"name", a.name}, {"weight", a.weight}});
   json f;

@@ -196,13 +196,10 @@ Evaluation EvaluatePrepared(const MotionTemplate& t, const PreparedSeries& serie
     // "short of" / "beyond": relative to the direction the template moves at that point.
     const double moved = t.mean_deg(r.worst_template_frame, a) - t.mean_deg(0, a);
     const double band = t.band_deg(r.worst_template_frame, a);
-    // A tolerance band wider than a quarter turn means correct executions disagree about
-    // where this angle is at that point (e.g. shoulder flexion while the arm passes
-    // through the frontal plane, where the sagittal projection is nearly zero and atan2
-    // turns either way): "N deg short" against it would be noise (scripts/demo.sh printed
-    // "right shoulder flexion 168 deg short" for an abduction).
-    constexpr double kMaxFeedbackBandDeg = 90.0;
-    if (band > kMaxFeedbackBandDeg) continue;
+    // internal::kMaxMeaningfulBandDeg: "N deg short" against a band that wide would be
+    // noise (scripts/demo.sh printed "right shoulder flexion 168 deg short" for an
+    // abduction).
+    if (band > internal::kMaxMeaningfulBandDeg) continue;
     std::string relation;
     if (std::abs(moved) > band)
       relation = (moved > 0) == (r.worst_deviation_deg > 0) ? "beyond" : "short of";

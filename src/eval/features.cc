@@ -273,6 +273,14 @@ bool AngleFeatureOptions::IsValid(std::string* error) const {
   return true;
 }
 
+std::string MirrorAngleName(std::string_view name, double* sign) {
+  *sign = (name == "trunk_lateral_lean" || name == "trunk_rotation") ? -1.0 : 1.0;
+  constexpr std::string_view kLeft = "left_", kRight = "right_";
+  if (name.substr(0, kLeft.size()) == kLeft) return std::string(kRight) + std::string(name.substr(kLeft.size()));
+  if (name.substr(0, kRight.size()) == kRight) return std::string(kLeft) + std::string(name.substr(kRight.size()));
+  return std::string(name);
+}
+
 std::optional<double> AngleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                    const Eigen::Vector3d& c, double min_length) {
   const Eigen::Vector3d u = a - b, v = c - b;

@@ -12,6 +12,15 @@
 
 namespace kinemo::eval::internal {
 
+// A template tolerance band wider than a quarter turn means correct executions disagree
+// about where the angle is at that point: a planar angle near its undefined pose (e.g.
+// shoulder flexion while the arm passes through the frontal plane, where the sagittal
+// projection is nearly zero and atan2 turns either way, or lands on the other branch).
+// Such an angle is not used where its value must be trusted frame by frame (feedback
+// messages, repetition matching). 90 deg: a quarter turn, far above the 20-40 deg bands
+// of well-defined angles in the shipped templates.
+inline constexpr double kMaxMeaningfulBandDeg = 90.0;
+
 // DTW options of a spec: Euclidean (the paper's), Sakoe-Chiba band.
 dtw::DtwOptions SpecDtwOptions(const ActionSpec& spec, bool with_path);
 

@@ -98,6 +98,10 @@ bool ExemplarOptions::IsValid(std::string* error) const {
     if (error) *error = fmt::format("band_fraction must be in (0, 1], got {}", band_fraction);
     return false;
   }
+  if (!std::isfinite(rejection_factor)) {
+    if (error) *error = "rejection_factor must be finite";
+    return false;
+  }
   if (!(min_scale_deg > 0) || !std::isfinite(min_scale_deg)) {
     if (error) *error = "min_scale_deg must be positive and finite";
     return false;
@@ -166,7 +170,47 @@ ExemplarRecognizer::ExemplarRecognizer(const std::vector<LabelledRecording>& exe
     inverse_scale_[a] = 1.0 / std::max(sd, options.min_scale_deg);
   }
   for (auto& s : series) s = s.array().rowwise() * inverse_scale_.array();
+  if (options.calibrate_rejection) CalibrateRejection(exemplars, series);
   library_ = std::make_unique<const dtw::TemplateLibrary>(std::move(series));
+}
+
+dtw::DtwOptions ExemplarRecognizer::DtwSettings() const {
+  dtw::DtwOptions o;
+  o.distance = dtw::LocalDistance::kEuclidean;
+  o.window = dtw::WindowKind::kSakoeChiba;
+  o.band_fraction = options_.band_fraction;
+  return o;
+}
+
+void ExemplarRecognizer::CalibrateRejection(const std::vector<LabelledRecording>& exemplars,
+                                            const std::vector<Eigen::MatrixXd>& series) {
+  const dtw::DtwOptions o = DtwSettings();
+  std::map<std::string, std::vector<double>> nearest;  // per label
+  for (size_t a = 0; a < series.size(); ++a) {
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t b = 0; b < series.size(); ++b) {
+      if (b == a || labels_[b] != labels_[a]) continue;
+      if (!exemplars[a].group.empty() && exemplars[b].group == exemplars[a].group) continue;
+      best = std::min(best, dtw::DtwDistance(series[a], series[b], o));
+    }
+    if (std::isfinite(best)) nearest[labels_[a]].push_back(best);
+  }
+  // The rule of MotionTemplate::recognition_threshold (template.cc): median + 3 x 1.4826
+  // MAD. Fewer than 3 distances give no usable spread: that label is never rejected.
+  constexpr double kSigma = 3.0, kMadToSigma = 1.4826;
+  constexpr size_t kMinDistances = 3;
+  for (auto& [label, d] : nearest) {
+    if (d.size() < kMinDistances) continue;
+    const double med = internal::Median(d);
+    std::vector<double> dev;
+    for (double v : d) dev.push_back(std::abs(v - med));
+    thresholds_[label] = med + kSigma * internal::Median(dev) * kMadToSigma;
+  }
+}
+
+double ExemplarRecognizer::Threshold(const std::string& label) const {
+  const auto it = thresholds_.find(label);
+  return it == thresholds_.end() ? std::numeric_limits<double>::infinity() : it->second;
 }
 
 ExemplarMatch ExemplarRecognizer::Recognize(const Motion& motion) const {
@@ -181,8 +225,11 @@ ExemplarMatch ExemplarRecognizer::Recognize(const Motion& motion) const {
   m.search = r.summary;
   if (r.neighbors.empty()) return m;
   m.best = r.neighbors.front().index;
-  m.label = labels_[m.best];
+  m.nearest_label = labels_[m.best];
   m.distance = r.neighbors.front().distance;
+  m.threshold = Threshold(m.nearest_label);
+  m.rejected = options_.rejection_factor > 0 && m.distance > m.threshold * options_.rejection_factor;
+  m.label = m.rejected ? "" : m.nearest_label;
   return m;
 }
 

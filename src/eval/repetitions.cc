@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -72,10 +73,17 @@ std::vector<std::pair<int, int>> TemplateMatches(const MotionTemplate& t, const 
   o.distance = dtw::LocalDistance::kEuclidean;
   // The weights of RecognitionDistance (recognition.cc): each angle in units of its
   // typical band, divided by the number of angles, so D/K is on the recognition scale.
+  // An angle whose band exceeds internal::kMaxMeaningfulBandDeg anywhere is left out:
+  // near its undefined pose it jumps by up to 360 deg between branches within one
+  // continuous recording (UI-PRMD m07 right shoulder flexion), and one such jump outweighs
+  // every other angle. With no angle left, all are kept.
   o.dimension_weights.resize(t.num_angles());
+  int trusted = 0;
+  for (int a = 0; a < t.num_angles(); ++a) trusted += t.band_deg.col(a).maxCoeff() <= internal::kMaxMeaningfulBandDeg;
   for (int a = 0; a < t.num_angles(); ++a) {
     const double band = t.band_deg.col(a).mean();
-    o.dimension_weights[a] = 1.0 / (band * band * t.num_angles());
+    const bool use = trusted == 0 || t.band_deg.col(a).maxCoeff() <= internal::kMaxMeaningfulBandDeg;
+    o.dimension_weights[a] = use ? 1.0 / (band * band * t.num_angles()) : 0.0;
   }
   // Ranked by the DP's own sum D, not D/K: stretching a match through the rest frames
   // between two repetitions adds cheap steps that lower D/K, so ranking by D/K picks
@@ -87,17 +95,121 @@ std::vector<std::pair<int, int>> TemplateMatches(const MotionTemplate& t, const 
   o.max_matches = std::max(1, s.num_frames() / min_frames);
   KINEMO_CHECK_MSG(t.recognition_threshold > 0, "a built template has a positive recognition threshold");
   const double max_normalized = t.recognition_threshold * options.match_threshold_factor;
-  std::vector<std::pair<int, int>> segments;
   // On the template's branch of every circular angle (internal::AlignBranches): the
   // whole recording was unwrapped as one series, so its branch is its own.
-  const Eigen::MatrixXd x = internal::AlignBranches(s.degrees, t.mean_deg);
-  for (const auto& m : dtw::FindSubsequenceMatches(t.mean_deg, x, o))
-    if (m.normalized_distance <= max_normalized) segments.push_back({m.begin, m.end});
+  std::vector<Eigen::MatrixXd> candidates = {internal::AlignBranches(s.degrees, t.mean_deg)};
+  // A one-sided movement (ActionSpec::mirror_to_active_side) may be done with either side
+  // within one continuous recording (PrepareSeries can turn a whole recording over, not a
+  // part of it): the mirrored recording is matched as well, and the best matches of
+  // either kept when they do not overlap.
+  if (t.spec.mirror_to_active_side) {
+    Eigen::MatrixXd mirrored(s.degrees.rows(), s.degrees.cols());
+    for (int a = 0; a < t.num_angles(); ++a) {
+      double sign = 1;
+      const auto it = std::find(t.angles.begin(), t.angles.end(), MirrorAngleName(t.angles[a], &sign));
+      mirrored.col(a) = sign * s.degrees.col(it == t.angles.end() ? a : it - t.angles.begin());
+    }
+    candidates.push_back(internal::AlignBranches(mirrored, t.mean_deg));
+  }
+  o.compute_path = true;
+  const int last = t.num_frames() - 1;
+  std::vector<dtw::SubsequenceMatch> matches;
+  for (const auto& x : candidates)
+    for (auto& m : dtw::FindSubsequenceMatches(t.mean_deg, x, o))
+      if (m.normalized_distance <= max_normalized) matches.push_back(std::move(m));
+  std::sort(matches.begin(), matches.end(), [](const auto& a, const auto& b) { return a.distance < b.distance; });
+  std::vector<std::pair<int, int>> segments;
+  for (const auto& m : matches) {
+    // Boundary trimming: the open begin lets the match stay on the template's first
+    // frame (its starting rest pose) across any number of rest frames before the
+    // movement, which at a recording boundary are the previous person's last frames
+    // (the placement test in tests/eval/real_data_test.cc failed by up to 7 frames);
+    // likewise at the end. The repetition starts at the last frame matched to the
+    // template's first frame and ends at the first frame matched to its last.
+    int begin = m.begin, end = m.end;
+    for (const auto& step : m.path) {
+      if (step.i == 0) begin = std::max(begin, step.j);
+      if (step.i == last) end = std::min(end, step.j);
+    }
+    if (end <= begin) begin = m.begin, end = m.end;  // a one-frame template: keep the match
+    bool overlaps = false;
+    for (const auto& [b, e] : segments) overlaps = overlaps || !(end < b || begin > e);
+    if (!overlaps) segments.push_back({begin, end});
+  }
   std::sort(segments.begin(), segments.end());
   return segments;
 }
 
 }  // namespace
+
+std::vector<std::pair<int, int>> FindCycles(const Eigen::VectorXd& y, double range_deg,
+                                            const RepetitionOptions& options, int min_frames) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("repetitions: " + error);
+  if (!(range_deg > 0) || !std::isfinite(range_deg))
+    throw InvalidArgument(fmt::format("repetitions: the range of motion must be positive, got {}", range_deg));
+  if (!y.allFinite()) throw InvalidArgument("repetitions: the main angle has non-finite values");
+  const int n = static_cast<int>(y.size());
+  std::vector<std::pair<int, int>> segments;
+  if (n < 2) return segments;
+  const double enter = options.enter_share * range_deg, leave = options.exit_share * range_deg;
+  // Candidate peaks: local maxima (the first frame of a plateau), the two ends included
+  // so that a recording cut at the top of a repetition still counts it.
+  struct Peak {
+    int frame;
+    double base;  // the higher of the two lowest points towards a higher peak (prominence base)
+  };
+  std::vector<Peak> kept;
+  constexpr double kLowest = -std::numeric_limits<double>::infinity();
+  for (int i = 0; i < n; ++i) {
+    const double left = i == 0 ? kLowest : y[i - 1], right = i == n - 1 ? kLowest : y[i + 1];
+    if (!(y[i] > left && y[i] >= right)) continue;
+    // Topographic prominence: walk each way until the angle rises above this peak; the
+    // lowest point on the way is that side's base, and the higher base is where this
+    // peak's own rest lies. A local base, not one rest level for the whole recording:
+    // people's (and one person's successive) rest postures differ.
+    double left_base = y[i], right_base = y[i];
+    for (int k = i - 1; k >= 0 && y[k] <= y[i]; --k) left_base = std::min(left_base, y[k]);
+    for (int k = i + 1; k < n && y[k] <= y[i]; ++k) right_base = std::min(right_base, y[k]);
+    const double base = std::max(left_base, right_base);
+    if (y[i] - base < enter) continue;
+    // Hysteresis: a second peak is a new repetition only if the angle went back down to
+    // within `leave` of rest in between; otherwise the two are one repetition (a wobble
+    // at the top).
+    if (!kept.empty()) {
+      const int previous = kept.back().frame;
+      const double dip = y.segment(previous, i - previous + 1).minCoeff();
+      if (dip > std::min(base, kept.back().base) + leave) {
+        if (y[i] > y[previous]) kept.back().frame = i;
+        kept.back().base = std::min(kept.back().base, base);
+        continue;
+      }
+    }
+    kept.push_back({i, base});
+  }
+  // Bounds: from the peak outwards to where the angle is back within `leave` of the
+  // lowest point between this repetition and its neighbour, then on down the slope to
+  // its foot (the rest frames beyond belong to neither repetition).
+  int previous_end = 0;
+  for (size_t c = 0; c < kept.size(); ++c) {
+    const int peak = kept[c].frame;
+    const int next_peak = c + 1 < kept.size() ? kept[c + 1].frame : n - 1;
+    const int left_limit = c == 0 ? 0 : kept[c - 1].frame;
+    const double left_rest = y.segment(left_limit, peak - left_limit + 1).minCoeff();
+    const double right_rest = y.segment(peak, next_peak - peak + 1).minCoeff();
+    int begin = peak;
+    while (begin > left_limit && y[begin] > left_rest + leave) --begin;
+    while (begin > left_limit && y[begin - 1] < y[begin]) --begin;
+    begin = std::max(begin, previous_end);
+    int end = peak;
+    while (end < next_peak && y[end] > right_rest + leave) ++end;
+    while (end < next_peak && y[end + 1] < y[end]) ++end;
+    if (end - begin + 1 < min_frames) continue;
+    segments.push_back({begin, end});
+    previous_end = end;
+  }
+  return segments;
+}
 
 RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motion, const RepetitionOptions& options) {
   std::string error;
@@ -112,58 +224,37 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
     ScoreSegments(t, motion, s, TemplateMatches(t, s, options), options, &result);
     return result;
   }
-  // Main angle: largest template range among the angles driving the path.
+  // Main angle: among the angles driving the path, the largest range of motion in units
+  // of the tolerance band, i.e. the movement that stands out most from the spread between
+  // correct executions. The plain largest range picked UI-PRMD m07's right shoulder
+  // flexion (202 deg, inflated by wrap-arounds near its undefined pose, band 60 deg) over
+  // its abduction (127 deg, band 25 deg).
   Eigen::VectorXd rom = internal::RangeOfMotion(t.mean_deg);
   for (int a = 0; a < rom.size(); ++a)
-    if (t.alignment_weights[a] <= 0) rom[a] = -1;
+    rom[a] = t.alignment_weights[a] > 0 ? rom[a] / t.band_deg.col(a).mean() : -1;
   int main = 0;
   rom.maxCoeff(&main);
   RepetitionResult result;
   result.main_angle = t.angles[main];
   const auto tcol = t.mean_deg.col(main);
   const bool rises = std::abs(tcol.maxCoeff() - tcol[0]) >= std::abs(tcol[0] - tcol.minCoeff());
-  const int n = s.num_frames();
   Eigen::VectorXd y = s.degrees.col(main);
   if (!rises) y = -y;
-  std::vector<double> sorted(y.data(), y.data() + n);
-  std::sort(sorted.begin(), sorted.end());
-  const double rest = sorted[static_cast<size_t>(0.05 * (n - 1))];
+  // One-sided movement: a repetition done with the other side counts too (the partner
+  // angle, same orientation, frame by frame the one that is further up).
+  if (t.spec.mirror_to_active_side) {
+    double sign = 1;
+    const auto it = std::find(t.angles.begin(), t.angles.end(), MirrorAngleName(t.angles[main], &sign));
+    if (it != t.angles.end() && it - t.angles.begin() != main) {
+      Eigen::VectorXd other = sign * s.degrees.col(it - t.angles.begin());
+      if (!rises) other = -other;
+      y = y.cwiseMax(other);
+    }
+  }
   const double range = t.rom_mean_deg[main];
-  const double enter = rest + options.enter_share * range, leave = rest + options.exit_share * range;
-  const int min_length = static_cast<int>(options.min_length_share * t.typical_frames);
-  // Hysteresis crossings: up at `enter`, down at `leave`.
-  std::vector<std::pair<int, int>> cycles;  // (up crossing, down crossing)
-  bool inside = false;
-  int up = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!inside && y[i] > enter) {
-      inside = true;
-      up = i;
-    } else if (inside && y[i] < leave) {
-      inside = false;
-      cycles.push_back({up, i});
-    }
-  }
-  if (inside) cycles.push_back({up, n - 1});  // the recording ends inside a repetition
-  std::vector<std::pair<int, int>> segments;  // prepared frames, inclusive
-  int previous_end = 0;
-  for (size_t c = 0; c < cycles.size(); ++c) {
-    // Bounds: the lowest point between the previous repetition and this up crossing,
-    // and between this down crossing and the next up crossing.
-    int begin = cycles[c].first;
-    for (int i = cycles[c].first; i >= previous_end; --i)
-      if (y[i] <= y[begin]) begin = i;
-    const int next_up = c + 1 < cycles.size() ? cycles[c + 1].first : n - 1;
-    int end = cycles[c].second;
-    for (int i = cycles[c].second; i <= next_up; ++i) {
-      if (y[i] < y[end]) end = i;
-      if (y[i] > leave && i > cycles[c].second) break;  // rising again: stop at the minimum so far
-    }
-    previous_end = end;
-    if (end - begin + 1 < std::max(min_length, 3)) continue;
-    segments.push_back({begin, end});
-  }
-  ScoreSegments(t, motion, s, segments, options, &result);
+  const int min_length = std::max(3, static_cast<int>(options.min_length_share * t.typical_frames));
+  ScoreSegments(t, motion, s, FindCycles(y, range, options, min_length),
+                options, &result);
   return result;
 }
 

@@ -432,6 +432,40 @@ constexpr int kMinCorrectForPersonal = 4;
 
 }  // namespace
 
+namespace {
+
+// ActionSpec::mirror_to_active_side: when the left members of the left/right angle pairs
+// move more (summed range of motion) than their right partners, swap each pair and
+// negate the signed lateral angles (MirrorAngleName), as if the recording were mirrored.
+void MirrorToActiveSide(PreparedSeries* s) {
+  const Eigen::VectorXd rom = internal::RangeOfMotion(s->degrees);
+  std::vector<int> partner(s->names.size(), -1);
+  double left = 0, right = 0;
+  for (size_t a = 0; a < s->names.size(); ++a) {
+    double sign = 1;
+    const auto it = std::find(s->names.begin(), s->names.end(), MirrorAngleName(s->names[a], &sign));
+    if (it == s->names.end()) continue;
+    partner[a] = static_cast<int>(it - s->names.begin());
+    if (partner[a] == static_cast<int>(a)) continue;
+    (s->names[a].rfind("left_", 0) == 0 ? left : right) += rom[static_cast<Eigen::Index>(a)];
+  }
+  if (!(left > right)) return;
+  const Eigen::MatrixXd degrees = s->degrees;
+  const Eigen::VectorXd missing = s->missing_fraction, confidence = s->mean_confidence;
+  for (size_t a = 0; a < s->names.size(); ++a) {
+    double sign = 1;
+    MirrorAngleName(s->names[a], &sign);
+    const int from = partner[a] >= 0 ? partner[a] : static_cast<int>(a);
+    const auto c = static_cast<Eigen::Index>(a);
+    s->degrees.col(c) = sign * degrees.col(from);
+    s->missing_fraction[c] = missing[from];
+    s->mean_confidence[c] = confidence[from];
+  }
+  s->mirrored = true;
+}
+
+}  // namespace
+
 PreparedSeries PrepareSeries(const Motion& motion, const ActionSpec& spec,
                              const std::vector<std::string>& angle_names) {
   constexpr int kMinFrames = 3;
@@ -461,6 +495,7 @@ PreparedSeries PrepareSeries(const Motion& motion, const ActionSpec& spec,
   x = signal::FillGaps(x, static_cast<int>(std::lround(kMaxFilledGapS * spec.rate_hz)));
   x = HoldFill(std::move(x));
   out.degrees = signal::ApplyFilter(x, spec.filter, spec.rate_hz);
+  if (spec.mirror_to_active_side) MirrorToActiveSide(&out);
   return out;
 }
 

@@ -116,6 +116,14 @@ struct ActionSpec {
   ThresholdOptions threshold;
   ClassifierOptions classifier;
   bool generic = false;  // true for the generic spec (angles are candidates)
+  // One-sided movements (one arm raised, one leg leading): performers use either side,
+  // and a template of left- and right-sided executions averages two different movements
+  // (UI-PRMD m07: s10 raises the left arm in its correct recordings, the others the
+  // right). When true, PrepareSeries mirrors every recording whose left-side angles move
+  // more than their right-side partners (MirrorAngleName), so every series is "right
+  // side active". Off by default: for two-sided movements (squat) the side that moves
+  // more is chance, and mirroring would only shuffle left and right.
+  bool mirror_to_active_side = false;
 
   bool IsValid(std::string* error) const;
   // The generic spec: every catalogue angle as a candidate, weight 1.

@@ -67,6 +67,12 @@ std::vector<std::string> AngleCatalogueNames();
 // True when `name` is a catalogue angle or a valid "angle:a,b,c".
 bool IsKnownAngle(std::string_view name);
 
+// The angle that `name` becomes when the body is mirrored left <-> right: left_X <-> right_X
+// (every sided catalogue angle is measured outward/forward on its own side, so the pair
+// maps onto each other), and `*sign` = -1 for the signed lateral trunk angles
+// (trunk_lateral_lean, trunk_rotation), +1 otherwise. Any other name maps to itself.
+std::string MirrorAngleName(std::string_view name, double* sign);
+
 struct AngleFeatureOptions {
   // Joints with a confidence below this are treated as missing. Kinect reports 0.5 for
   // "inferred" joints; 0.3 keeps them while dropping joints a 2D detector barely saw.

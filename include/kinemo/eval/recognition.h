@@ -2,6 +2,8 @@
 // with a rejection option ("none of these").
 #pragma once
 
+#include <limits>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -75,18 +77,37 @@ struct ExemplarOptions {
   // Angle scale floor (deg): an angle that barely moves in any exemplar is not blown up
   // into noise. 1 deg is below Kinect's joint-angle noise.
   double min_scale_deg = 1.0;
+  // Rejection ("none of these"): when true, the constructor calibrates per label a
+  // distance threshold from the exemplars themselves: for each exemplar, the distance to
+  // its nearest exemplar of the same label and another group (leave-one-group-out), then
+  // median + 3 robust sd (1.4826 MAD) of those, the rule of
+  // MotionTemplate::recognition_threshold. Costs one DTW per pair of same-label
+  // exemplars, so it is off by default (the LOSO experiment has no use for it).
+  bool calibrate_rejection = false;
+  // With calibration: reject when the nearest distance exceeds its label's threshold
+  // times this. <= 0 disables rejection.
+  double rejection_factor = 1.0;
   bool IsValid(std::string* error) const;
 };
 
 struct LabelledRecording {
   std::string label;  // e.g. the action id
   const Motion* motion = nullptr;
+  // Recordings of one group (e.g. one person) are not compared with each other when the
+  // rejection threshold is calibrated: a new person is farther from the exemplars than a
+  // person's own second repetition. Empty = a group of its own.
+  std::string group;
 };
 
 struct ExemplarMatch {
-  int best = -1;            // exemplar index
-  std::string label;        // its label
+  int best = -1;            // exemplar index of the nearest, also when rejected
+  std::string label;        // its label; "" when rejected
+  std::string nearest_label;  // the nearest exemplar's label, also when rejected
   double distance = 0;      // DTW distance D over the scaled, resampled angles
+  // The nearest label's calibrated threshold (+inf without calibration or when the label
+  // has too few exemplars of different groups to calibrate) and the verdict.
+  double threshold = std::numeric_limits<double>::infinity();
+  bool rejected = false;
   dtw::SearchSummary search;  // how much the lower bounds pruned
 };
 
@@ -98,6 +119,8 @@ class ExemplarRecognizer {
 
   ExemplarMatch Recognize(const Motion& motion) const;
   int size() const { return library_->size(); }
+  // The calibrated rejection threshold of `label` (+inf when not calibrated).
+  double Threshold(const std::string& label) const;
   const std::vector<std::string>& angles() const { return angles_; }
 
   // The scaled, resampled series of `motion` as the search compares it (for tests).
@@ -105,10 +128,13 @@ class ExemplarRecognizer {
 
  private:
   Eigen::MatrixXd Unscaled(const Motion& motion) const;
+  dtw::DtwOptions DtwSettings() const;
+  void CalibrateRejection(const std::vector<LabelledRecording>& exemplars, const std::vector<Eigen::MatrixXd>& series);
 
   ExemplarOptions options_;
   std::vector<std::string> angles_;
   std::vector<std::string> labels_;
+  std::map<std::string, double> thresholds_;  // calibrate_rejection
   Eigen::RowVectorXd inverse_scale_;
   std::unique_ptr<const dtw::TemplateLibrary> library_;  // holds a mutex: not movable
 };

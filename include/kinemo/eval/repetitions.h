@@ -2,11 +2,12 @@
 // movement, counting and scoring each.
 //
 // Method: the main angle's cycles (the template angle with the largest range of motion
-// among those that drive the warping path). A repetition starts where the main angle
-// leaves its rest level, peaks beyond `enter_share` of the template's range of motion and
-// returns below `exit_share` of it (hysteresis, so noise near a threshold does not count
-// twice); its bounds are the local rest minima around the peak. Each segment is then
-// evaluated against the template (evaluate.h).
+// among those that drive the warping path). A repetition is a peak of the main angle that
+// rises at least `enter_share` of the template's range of motion above its *local* rest
+// level (prominence, FindCycles) and is separated from the next by a return to within
+// `exit_share` of rest (hysteresis, so a wobble at the top does not count twice); its
+// bounds are where the angle reaches the foot of the slopes around the peak. Each segment
+// is then evaluated against the template (evaluate.h).
 //
 // Alternative (RepetitionMethod::kSubsequenceDtw): subsequence DTW of the whole template
 // against the recording (dtw/subsequence.h, k best non-overlapping matches), every angle
@@ -20,7 +21,10 @@
 
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "kinemo/core/motion.h"
 #include "kinemo/eval/evaluate.h"
@@ -38,8 +42,10 @@ RepetitionMethod RepetitionMethodFromString(std::string_view name);  // throws I
 struct RepetitionOptions {
   RepetitionMethod method = RepetitionMethod::kCycles;
   // Hysteresis levels as shares of the template's main-angle range of motion above the
-  // recording's rest level (its 5th percentile). 0.5 / 0.25: a repetition must reach at
-  // least half the template's range; a partial movement below that is not counted.
+  // local rest level (FindCycles). 0.5 / 0.25: a repetition must reach at least half the
+  // template's range; a partial movement below that is not counted. A single rest level
+  // for the whole recording (its 5th percentile, before) merged adjacent repetitions of
+  // people whose rest postures differ (tests/eval/real_data_test.cc).
   double enter_share = 0.5;
   double exit_share = 0.25;
   // Segments shorter than this share of the template's typical length are ignored
@@ -68,6 +74,18 @@ struct RepetitionResult {
   std::string main_angle;  // the cycles method's angle; empty for kSubsequenceDtw
   int count() const { return static_cast<int>(repetitions.size()); }
 };
+
+// The cycles of one angle series `y` (degrees, oriented so the movement raises it) whose
+// repetitions span about `range_deg`: per repetition (first, last) frame, inclusive, in
+// time order. A peak is a repetition when its topographic prominence (height above the
+// higher of the lowest points towards the nearest higher peak on either side: a local
+// rest level) is at least enter_share * range_deg; two peaks without a return to within
+// exit_share * range_deg of rest between them are one repetition (hysteresis). Segments
+// shorter than `min_frames` are dropped. Used by SegmentRepetitions (kCycles); public so
+// it can be tested on known signals. Throws InvalidArgument on invalid options, a
+// non-positive range or non-finite values.
+std::vector<std::pair<int, int>> FindCycles(const Eigen::VectorXd& y, double range_deg,
+                                            const RepetitionOptions& options, int min_frames);
 
 // Throws InvalidArgument on invalid options or an empty motion.
 RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motion,

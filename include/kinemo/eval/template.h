@@ -72,6 +72,7 @@ struct PreparedSeries {
   Eigen::MatrixXd degrees;  // frames x angles, finite
   Eigen::VectorXd missing_fraction;
   Eigen::VectorXd mean_confidence;
+  bool mirrored = false;  // ActionSpec::mirror_to_active_side turned this recording over
   int num_frames() const { return static_cast<int>(degrees.rows()); }
 };
 
