@@ -86,7 +86,7 @@ void BM_ExemplarRecognize(benchmark::State& state) {
     return v;
   }();
   std::vector<eval::LabelledRecording> exemplars;
-  for (const auto& m : motions) exemplars.push_back({"m07", &m});
+  for (const auto& m : motions) exemplars.push_back({"m07", &m, ""});
   const eval::ExemplarRecognizer recognizer(exemplars);
   const Motion query = Read(9, 1, true);
   for (auto _ : state) {

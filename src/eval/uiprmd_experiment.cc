@@ -254,7 +254,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
       // Exemplars: the training subjects' correct recordings, labelled by movement.
       std::vector<LabelledRecording> exemplars;
       for (const auto& r : recordings)
-        if (r.subject != s && r.correct) exemplars.push_back({r.movement, &r.motion});
+        if (r.subject != s && r.correct) exemplars.push_back({r.movement, &r.motion, r.subject});
       const ExemplarRecognizer exemplar(exemplars);
       RecognitionOptions ro;
       ro.rejection_factor = 0;  // forced choice, as the paper's recognition rate
