@@ -15,6 +15,7 @@
 #include "kinemo/eval/repetitions.h"
 #include "kinemo/eval/template.h"
 #include "kinemo/io/motion_io.h"
+#include "internal.h"
 
 namespace kinemo::eval {
 namespace {
@@ -162,6 +163,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
         eval_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - e0).count();
         ++evaluations;
         Count(&mr.cross_subject, mine[k]->correct, e.standard);
+        mr.cross_subject_decisions.push_back({mine[k]->subject, mine[k]->repetition, mine[k]->correct, e.score - e.threshold});
       }
       // Personal reference: first half of the subject's correct repetitions as reference.
       if (options.personal && !t.personal_model.empty()) {
@@ -274,6 +276,50 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
   return result;
 }
 
+namespace {
+
+// Best accuracy of "not standard iff margin > c" over every c (the cut between two sorted
+// margins, or below / above all).
+double BestThresholdAccuracy(std::vector<const ScoredDecision*> d) {
+  if (d.empty()) return 0;
+  std::sort(d.begin(), d.end(), [](auto* a, auto* b) { return a->margin < b->margin; });
+  // Cut below everything: all judged "not standard" -> the incorrect ones are right.
+  int right = 0;
+  for (auto* x : d) right += !x->correct;
+  int best = right;
+  for (size_t k = 0; k < d.size(); ++k) {
+    // Moving the cut above d[k]: it becomes "standard".
+    right += d[k]->correct ? 1 : -1;
+    if (k + 1 < d.size() && d[k + 1]->margin == d[k]->margin) continue;  // ties move together
+    best = std::max(best, right);
+  }
+  return static_cast<double>(best) / d.size();
+}
+
+}  // namespace
+
+OracleBounds ComputeOracleBounds(const std::vector<ScoredDecision>& decisions) {
+  OracleBounds b;
+  std::vector<const ScoredDecision*> all;
+  std::map<std::string, std::vector<const ScoredDecision*>> by_subject;
+  for (const auto& d : decisions) {
+    all.push_back(&d);
+    by_subject[d.subject].push_back(&d);
+  }
+  b.pooled_threshold_accuracy = BestThresholdAccuracy(all);
+  double right = 0;
+  for (const auto& [subject, d] : by_subject) right += BestThresholdAccuracy(d) * d.size();
+  b.per_subject_threshold_accuracy = decisions.empty() ? 0 : right / decisions.size();
+  std::vector<double> scores;
+  std::vector<bool> positive;
+  for (const auto& d : decisions) {
+    scores.push_back(d.margin);
+    positive.push_back(!d.correct);
+  }
+  b.auc = decisions.empty() ? 0 : internal::Auc(scores, positive);
+  return b;
+}
+
 std::string UiPrmdResultsMarkdown(const UiPrmdExperimentResult& r) {
   std::string md;
   md += "# Evaluation results: UI-PRMD verdicts and recognition\n\n";
@@ -294,6 +340,26 @@ std::string UiPrmdResultsMarkdown(const UiPrmdExperimentResult& r) {
     sum += m.cross_subject.accuracy();
   }
   if (!r.movements.empty()) md += fmt::format("| **mean** | | | **{:.3f}** | | | | |\n", sum / r.movements.size());
+  md += "\n## What the data supports: oracle bounds (chosen on the test folds; evidence, not results)\n\n";
+  md += "The cross-subject decisions above as margins (score - the fold's threshold). *Pooled oracle*: the best "
+        "accuracy of one offset to every fold's threshold, chosen on the test folds themselves; *per-subject "
+        "oracle*: one offset per test subject, chosen on that subject's own labels (the most any per-person "
+        "threshold could do with these scores); AUC of the pooled margins. A target above the per-subject oracle "
+        "cannot be reached by thresholding these scores at all.\n\n";
+  md += "| movement | LOSO accuracy | pooled oracle | per-subject oracle | AUC | worst misjudged (margin) |\n|---|---|---|---|---|---|\n";
+  for (const auto& m : r.movements) {
+    const OracleBounds b = ComputeOracleBounds(m.cross_subject_decisions);
+    std::vector<ScoredDecision> wrong;
+    for (const auto& d : m.cross_subject_decisions)
+      if ((d.margin > 0) == d.correct) wrong.push_back(d);
+    std::sort(wrong.begin(), wrong.end(), [](const auto& a, const auto& b) { return std::abs(a.margin) > std::abs(b.margin); });
+    std::string worst;
+    for (size_t k = 0; k < std::min<size_t>(3, wrong.size()); ++k)
+      worst += fmt::format("{}{} {}{} ({:+.2f})", k ? ", " : "", wrong[k].subject, wrong[k].repetition,
+                           wrong[k].correct ? "" : " inc", wrong[k].margin);
+    md += fmt::format("| {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} | {} |\n", m.movement, m.cross_subject.accuracy(),
+                      b.pooled_threshold_accuracy, b.per_subject_threshold_accuracy, b.auc, worst);
+  }
   md += "\n## Personal reference protocol (a different protocol)\n\n";
   md += "Each test subject's first half of correct repetitions (by repetition id) is the supervised personal "
         "reference; the population template of the fold is personalised with it, and the subject's remaining "
@@ -366,6 +432,12 @@ std::string UiPrmdResultsJson(const UiPrmdExperimentResult& r) {
     j["movements"].push_back({{"movement", m.movement}, {"spec", m.spec_id}, {"generic", m.generic},
                               {"subjects", m.subjects}, {"correct", m.correct_recordings},
                               {"incorrect", m.incorrect_recordings}, {"cross_subject", counts(m.cross_subject)},
+                              {"oracle_bounds", [&] {
+                                 const OracleBounds b = ComputeOracleBounds(m.cross_subject_decisions);
+                                 return nlohmann::json{{"pooled_threshold_accuracy", b.pooled_threshold_accuracy},
+                                                       {"per_subject_threshold_accuracy", b.per_subject_threshold_accuracy},
+                                                       {"auc", b.auc}};
+                               }()},
                               {"personal", counts(m.personal)}, {"mean_evaluation_ms", m.mean_evaluation_ms},
                               {"build_s", m.build_s}, {"selected_features_first_fold", m.selected_features_first_fold},
                               {"repetitions", {{"cycles", reps(m.reps_cycles)}, {"subsequence_dtw", reps(m.reps_subsequence)}}}});

@@ -14,6 +14,7 @@
 #include "kinemo/eval/repetitions.h"
 #include "kinemo/eval/report.h"
 #include "kinemo/eval/template.h"
+#include "kinemo/eval/uiprmd_experiment.h"
 #include "kinemo/io/motion_io.h"
 
 namespace kinemo::eval {
@@ -296,6 +297,20 @@ TEST(RealData, ExemplarRecognizerRejectsAMovementOutsideItsExemplars) {
   }
   // Without calibration nothing is rejected.
   EXPECT_FALSE(ExemplarRecognizer(exemplars).Recognize(Read("m01", 9, 1, true)).rejected);
+}
+
+// Hand-computed: subject A is separable at 0.75, subject B (its scores shifted up by a
+// person-level offset) at 3.5; no single cut separates both.
+TEST(OracleBounds, HandComputedExample) {
+  const std::vector<ScoredDecision> d = {{"A", "e1", true, -1.0}, {"A", "e2", true, 0.5}, {"A", "e1", false, 1.0},
+                                         {"A", "e2", false, 2.0}, {"B", "e1", true, 2.5}, {"B", "e2", true, 3.0},
+                                         {"B", "e1", false, 4.0}, {"B", "e2", false, 5.0}};
+  const OracleBounds b = ComputeOracleBounds(d);
+  EXPECT_DOUBLE_EQ(b.pooled_threshold_accuracy, 6.0 / 8.0);
+  EXPECT_DOUBLE_EQ(b.per_subject_threshold_accuracy, 1.0);
+  // 12 of the 16 (incorrect, correct) pairs are ordered incorrect-higher.
+  EXPECT_DOUBLE_EQ(b.auc, 12.0 / 16.0);
+  EXPECT_DOUBLE_EQ(ComputeOracleBounds({}).pooled_threshold_accuracy, 0.0);
 }
 
 }  // namespace

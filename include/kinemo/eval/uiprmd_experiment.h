@@ -73,12 +73,32 @@ struct RepetitionCountStats {
   double mean_abs_error() const { return trials ? static_cast<double>(abs_error_sum) / trials : 0.0; }
 };
 
+// One cross-subject decision: the test recording's score minus its fold's threshold
+// (> 0 = judged "not standard").
+struct ScoredDecision {
+  std::string subject, repetition;
+  bool correct = true;
+  double margin = 0;
+};
+
+// Upper bounds that look at the test folds (for evidence about what the data supports,
+// never for choosing a setting): the best accuracy of one offset added to every fold's
+// threshold, chosen on the pooled test margins (oracle threshold), and of one offset per
+// test subject (oracle per-subject threshold); the AUC of the pooled margins.
+struct OracleBounds {
+  double pooled_threshold_accuracy = 0;
+  double per_subject_threshold_accuracy = 0;
+  double auc = 0;
+};
+OracleBounds ComputeOracleBounds(const std::vector<ScoredDecision>& decisions);
+
 struct MovementResult {
   std::string movement;
   std::string spec_id;
   bool generic = false;
   int subjects = 0, correct_recordings = 0, incorrect_recordings = 0;
   BinaryCounts cross_subject;
+  std::vector<ScoredDecision> cross_subject_decisions;
   BinaryCounts personal;
   std::vector<std::string> selected_features_first_fold;
   double mean_evaluation_ms = 0;  // from parsed motion to verdict
