@@ -299,6 +299,46 @@ TEST(RealData, ExemplarRecognizerRejectsAMovementOutsideItsExemplars) {
   EXPECT_FALSE(ExemplarRecognizer(exemplars).Recognize(Read("m01", 9, 1, true)).rejected);
 }
 
+// Feedback rule (evaluate.cc): no "N deg short/beyond" message against a tolerance band
+// wider than internal::kMaxMeaningfulBandDeg (90 deg) at the worst frame. The score model
+// is replaced by one feature that does not depend on the band (the angle's range-of-motion
+// component, with a huge rom_std so no range-deficit message applies), so the angle is the
+// top contributor whatever its band; a constant band leaves the worst frame and its
+// deviation unchanged. Only the band rule then differs between 80 and 120 deg.
+TEST(RealData, FeedbackSkipsAnglesWithABandWiderThanAQuarterTurn) {
+  MotionTemplate t = TemplateFor("m07");
+  const int a = static_cast<int>(std::find(t.angles.begin(), t.angles.end(), "right_shoulder_abduction") - t.angles.begin());
+  ASSERT_LT(a, t.num_angles());
+  t.personal = false;
+  t.model.feature_names = {t.angles[a] + ":rom"};
+  t.model.feature_mean = Eigen::VectorXd::Constant(1, -100.0);
+  t.model.feature_scale = Eigen::VectorXd::Ones(1);
+  t.model.weights = Eigen::VectorXd::Ones(1);
+  constexpr double kHugeRomSpreadDeg = 1e6;
+  t.rom_std_deg[a] = kHugeRomSpreadDeg;
+  const std::string name = "right shoulder abduction ";
+  const auto message_for_angle = [&](const Evaluation& e) {
+    for (const auto& f : e.feedback)
+      if (f.rfind(name, 0) == 0) return true;
+    return false;
+  };
+  int checked = 0;
+  for (int s = 8; s <= 10; ++s) {
+    const Motion m = Read("m07", s, 1, false);
+    t.band_deg.col(a).setConstant(80.0);
+    const Evaluation narrow = Evaluate(t, m);
+    if (std::abs(narrow.angles.front().worst_deviation_deg) < EvaluateOptions{}.min_feedback_deg) continue;
+    ++checked;
+    ASSERT_EQ(narrow.angles.front().angle, t.angles[a]);
+    EXPECT_TRUE(message_for_angle(narrow)) << "s" << s << ": " << narrow.feedback.front();
+    t.band_deg.col(a).setConstant(120.0);
+    const Evaluation wide = Evaluate(t, m);
+    EXPECT_EQ(wide.angles.front().worst_deviation_deg, narrow.angles.front().worst_deviation_deg);
+    EXPECT_FALSE(message_for_angle(wide)) << "s" << s << ": " << wide.feedback.front();
+  }
+  EXPECT_GT(checked, 0);
+}
+
 // Hand-computed: subject A is separable at 0.75, subject B (its scores shifted up by a
 // person-level offset) at 3.5; no single cut separates both.
 TEST(OracleBounds, HandComputedExample) {
