@@ -164,22 +164,24 @@ std::vector<std::pair<int, int>> FindCycles(const Eigen::VectorXd& y, double ran
   for (int i = 0; i < n; ++i) {
     const double left = i == 0 ? kLowest : y[i - 1], right = i == n - 1 ? kLowest : y[i + 1];
     if (!(y[i] > left && y[i] >= right)) continue;
-    // Topographic prominence: walk each way until the angle rises above this peak; the
-    // lowest point on the way is that side's base, and the higher base is where this
-    // peak's own rest lies. A local base, not one rest level for the whole recording:
-    // people's (and one person's successive) rest postures differ.
+    // Topographic prominence: walk each way until the angle rises above this peak (to the
+    // left also at an equal one, so of two equal humps only the first keeps the outer
+    // base); the lowest point on the way is that side's base, and the higher base is
+    // where this peak's own rest lies. A local base, not one rest level for the whole
+    // recording: people's (and one person's successive) rest postures differ.
     double left_base = y[i], right_base = y[i];
-    for (int k = i - 1; k >= 0 && y[k] <= y[i]; --k) left_base = std::min(left_base, y[k]);
+    for (int k = i - 1; k >= 0 && y[k] < y[i]; --k) left_base = std::min(left_base, y[k]);
     for (int k = i + 1; k < n && y[k] <= y[i]; ++k) right_base = std::min(right_base, y[k]);
     const double base = std::max(left_base, right_base);
     if (y[i] - base < enter) continue;
     // Hysteresis: a second peak is a new repetition only if the angle went back down to
-    // within `leave` of rest in between; otherwise the two are one repetition (a wobble
-    // at the top).
+    // within `leave` of the higher of the two peaks' rest levels in between; otherwise
+    // the two are one repetition. (Against the lower one, UI-PRMD m01 s02's third squat
+    // merged with its second: one rest level far below the other.)
     if (!kept.empty()) {
       const int previous = kept.back().frame;
       const double dip = y.segment(previous, i - previous + 1).minCoeff();
-      if (dip > std::min(base, kept.back().base) + leave) {
+      if (dip > std::max(base, kept.back().base) + leave) {
         if (y[i] > y[previous]) kept.back().frame = i;
         kept.back().base = std::min(kept.back().base, base);
         continue;
