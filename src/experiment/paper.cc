@@ -110,6 +110,10 @@ struct Context {
     if (progress) progress(std::clamp(done + share * within, 0.0, 1.0), message);
   }
   fs::path uiprmd() const { return options.data_dir / "ui-prmd"; }
+  // The section 2 evaluation (Kinect joints, the specs as written, personal and recognition
+  // on), once per run: the ablation's raw row and every "beyond" row whose change leaves
+  // the specs as they are run exactly this evaluation, so they share it (see Baseline).
+  std::optional<eval::UiPrmdExperimentResult> baseline{};
 };
 
 // ---- shared pieces --------------------------------------------------------------------
@@ -273,6 +277,31 @@ eval::UiPrmdExperimentResult RunEval(Context& ctx, const std::vector<std::string
   return eval::RunUiPrmdExperiment(o);
 }
 
+// The section 2 evaluation of `movements`, computed on first use and shared afterwards
+// (call from one thread). Its cross-subject verdicts and recognition do not depend on the
+// personal flag, so the rows that turn it off can read them from here.
+const eval::UiPrmdExperimentResult& Baseline(Context& ctx, const std::vector<std::string>& movements) {
+  if (!ctx.baseline) ctx.baseline = RunEval(ctx, movements, {}, {}, false, true, true);
+  return *ctx.baseline;
+}
+
+// True when `adjust` leaves every spec the evaluation could pick (each spec of the actions
+// folder, and the generic one) unchanged, compared through their JSON form: such a variant
+// is the baseline evaluation, and is not run again.
+bool AdjustIsNoOp(const fs::path& actions_dir, const std::function<void(eval::ActionSpec*)>& adjust) {
+  if (!adjust) return true;
+  std::vector<eval::ActionSpec> specs = {eval::ActionSpec::Generic()};
+  if (fs::is_directory(actions_dir))
+    for (const auto& e : fs::directory_iterator(actions_dir))
+      if (e.path().extension() == ".json") specs.push_back(eval::LoadActionSpec(e.path()));
+  for (const auto& spec : specs) {
+    eval::ActionSpec adjusted = spec;
+    adjust(&adjusted);
+    if (eval::ActionSpecToJson(adjusted) != eval::ActionSpecToJson(spec)) return false;
+  }
+  return true;
+}
+
 std::vector<std::string> PaperMovements(Context& ctx) {
   const auto found = MovementsFound(ctx.uiprmd());
   std::vector<std::string> out;
@@ -287,7 +316,7 @@ SectionResult Accuracy(Context& ctx) {
   SectionResult s{"accuracy", "2. Accuracy per action (paper Fig. 6a)"};
   const auto movements = PaperMovements(ctx);
   ctx.Say(0.0, "accuracy: leave-one-subject-out on UI-PRMD " + fmt::format("{}", fmt::join(movements, ",")));
-  const auto r = RunEval(ctx, movements, {}, {}, false, true, true);
+  const auto& r = Baseline(ctx, movements);
   std::string md;
   md += "Protocol: UI-PRMD Kinect recordings (10 subjects x 10 repetitions, correct and incorrect), "
         "leave-one-subject-out: per fold the template is built from the nine training subjects' "
@@ -509,6 +538,49 @@ void ParallelFor(int count, int threads, const std::function<void(int)>& body) {
 // measured with perf: ~75 s CPU per 100 captures); this keeps it to about a third of the
 // 15-minute budget of the default run (issue 9) on this 2-core machine.
 constexpr int kDistanceRepetitionsPerLabel = 3;
+// Reduced runs (tests): one held-out subject, one correct and one incorrect repetition per
+// condition, so that a condition's accuracy still mixes both labels.
+constexpr int kReducedDistanceTestSubjects = 1;
+
+// The sentence that sets our distance/angle curve beside the paper's claims (accuracy
+// rises then falls with distance, best at 3 m; falls with angle), stated from the numbers
+// alone: ties for best are named as ties, and each claim is said to hold or not.
+std::string DistanceAngleTrend(const std::map<double, double>& by_distance, const std::map<double, double>& by_angle) {
+  std::string trend;
+  if (!by_distance.empty()) {
+    double best = -1.0;
+    for (const auto& [d, a] : by_distance) best = std::max(best, a);
+    std::vector<std::string> at;
+    bool three_is_best = false;
+    for (const auto& [d, a] : by_distance)
+      if (a == best) {  // accuracies are hits / the same count: equal means a tie
+        at.push_back(fmt::format("{:.1f}", d));
+        three_is_best |= d == 3.0;
+      }
+    trend += at.size() == 1 ? fmt::format("Ours: best at {} m ({})", at.front(), Pct(best))
+                            : fmt::format("Ours: best at {} m (a tie, {} each)", fmt::join(at, ", "), Pct(best));
+    if (by_distance.size() >= 3) {
+      const double nearest = by_distance.begin()->second, farthest = by_distance.rbegin()->second;
+      if (nearest < best && farthest < best)
+        trend += ", so ours also rises then falls with distance";
+      else if (nearest == best)
+        trend += ", so ours does not rise from the nearest distance";
+      else
+        trend += ", so ours does not fall towards the farthest distance";
+    }
+    trend += three_is_best ? "; 3 m is among our best" : "; 3 m is not among our best";
+    trend += ". ";
+  }
+  if (by_angle.count(0.0) && by_angle.count(30.0)) {
+    const double a0 = by_angle.at(0.0), a30 = by_angle.at(30.0);
+    trend += fmt::format("At 30 deg ours is {} against {} at 0 deg ({}). ", Pct(a30), Pct(a0),
+                         a30 < a0 ? "it falls, as in the paper" : a30 == a0 ? "no change" : "it rises, unlike the paper");
+  }
+  return trend;
+}
+
+// The paper's best distance accuracy (Fig. 7, 3 m; METHOD.md section 3).
+constexpr double kPaperBestDistanceAccuracy = 0.9935;
 
 SectionResult DistanceAngle(Context& ctx) {
   SectionResult s{"distance", "4. Distance and angle (paper Fig. 7)"};
@@ -533,17 +605,22 @@ SectionResult DistanceAngle(Context& ctx) {
   ParallelFor(static_cast<int>(all.size()), threads, [&](int i) {
     fitted[i] = {fit::FitMotion(all[i].motion, fit_options).fitted, all[i].correct};
   });
-  // Reduced runs (tests) render the first two subjects only.
+  // Reduced runs (tests) render one held-out subject only: the captures (render, lift,
+  // fit with E_d) are ~95% of this section's CPU (perf), the clean fits and templates not.
   const std::vector<std::string> test_subjects(
-      subjects.begin(), ctx.options.reduced ? subjects.begin() + 2 : subjects.end());
+      subjects.begin(), ctx.options.reduced ? subjects.begin() + kReducedDistanceTestSubjects : subjects.end());
   const eval::ActionSpec spec = SpecFor(ctx.options.actions_dir, movement);
-  std::map<std::string, eval::MotionTemplate> fold_template;
-  for (const auto& subject : test_subjects) {
+  // One template per fold, built side by side (each fold alone, so threads do not matter).
+  std::vector<std::optional<eval::MotionTemplate>> templates(test_subjects.size());
+  ParallelFor(static_cast<int>(test_subjects.size()), threads, [&](int si) {
     std::vector<const LabelledMotion*> training;
     for (std::size_t i = 0; i < all.size(); ++i)
-      if (all[i].motion.metadata.subject != subject) training.push_back(&fitted[i]);
-    fold_template.emplace(subject, BuildFrom(training, spec));
-  }
+      if (all[i].motion.metadata.subject != test_subjects[si]) training.push_back(&fitted[i]);
+    templates[si] = BuildFrom(training, spec);
+  });
+  std::map<std::string, eval::MotionTemplate> fold_template;
+  for (std::size_t si = 0; si < test_subjects.size(); ++si)
+    fold_template.emplace(test_subjects[si], std::move(*templates[si]));
   // The recordings rendered through the camera (all subjects; see the constant).
   const int per_label = ctx.options.reduced ? 1 : kDistanceRepetitionsPerLabel;
   std::vector<int> test;  // indices into `all`
@@ -585,6 +662,7 @@ SectionResult DistanceAngle(Context& ctx) {
       "|---|---|---|---|---|---|---|\n";
   std::string failures;
   std::map<double, double> by_distance, by_angle;
+  double best_condition = 0.0;
   for (std::size_t ci = 0; ci < conditions.size(); ++ci) {
     const Condition& c = conditions[ci];
     ctx.Say(static_cast<double>(ci) / conditions.size(),
@@ -639,16 +717,11 @@ SectionResult DistanceAngle(Context& ctx) {
     rows.push_back({{"distance_m", c.distance_m}, {"angle_deg", c.angle_deg}, {"accuracy", accuracy},
                     {"hits", hits}, {"decisions", test.size()}, {"no_verdict", no_verdict},
                     {"first_failure", first_failure}, {"mpjpe_lifted_mm", el}, {"mpjpe_fitted_mm", ef}});
+    best_condition = std::max(best_condition, accuracy);
     if (c.angle_deg == 0.0) by_distance[c.distance_m] = accuracy;
     if (c.distance_m == 3.0) by_angle[c.angle_deg] = accuracy;
   }
-  std::string trend;
-  if (!by_distance.empty()) {
-    const auto best = std::max_element(by_distance.begin(), by_distance.end(),
-                                       [](const auto& a, const auto& b) { return a.second < b.second; });
-    trend += fmt::format("Ours: best at {:.1f} m ({}); ", best->first, Pct(best->second));
-  }
-  if (by_angle.count(30.0)) trend += fmt::format("{} at 30 deg. ", Pct(by_angle.at(30.0)));
+  const std::string trend = DistanceAngleTrend(by_distance, by_angle);
   auto plot = [&](const std::map<double, double>& values, const std::string& x_label, const std::string& name,
                   const std::string& title) {
     PlotSeries ours;
@@ -685,13 +758,21 @@ SectionResult DistanceAngle(Context& ctx) {
       "test recordings score {}. The simulator is ours, so this measures robustness to our camera "
       "model, not to a real sensor.\n\n{}\n{}![accuracy vs distance](plots/fig7_distance.svg)\n"
       "![accuracy vs angle](plots/fig7_angle.svg)\n\nPaper: accuracy rises then falls with distance, "
-      "best at 3 m (99.35%), and falls with angle (96.87% at 30 deg). {}Why ours differ: the "
-      "accuracy without any camera ({}) bounds what the camera conditions can reach, and it is "
-      "lower than the paper's because UI-PRMD's incorrect executions are subtle and every verdict is "
-      "for a subject the template never saw; the rest of the gap is our camera model and our "
-      "lifting, not a real PrimeSense sensor and OpenPose.\n",
+      "best at 3 m (99.35%), and falls with angle (96.87% at 30 deg). {}Why ours differ: {}; {}; the rest "
+      "of the gap is our camera model and our lifting, not a real PrimeSense sensor and OpenPose.\n",
       per_label, per_label, test.size(), Pct(clean_accuracy), table,
-      failures.empty() ? "" : "Captures without a verdict:\n\n" + failures + "\n", trend, Pct(clean_accuracy));
+      failures.empty() ? "" : "Captures without a verdict:\n\n" + failures + "\n", trend,
+      best_condition <= clean_accuracy
+          ? fmt::format("no camera condition beats the accuracy without any camera ({}; best condition {})",
+                        Pct(clean_accuracy), Pct(best_condition))
+          : fmt::format("the best condition ({}) is above the accuracy without any camera ({}), so on these "
+                        "recordings the camera's noise flips some verdicts the right way by chance",
+                        Pct(best_condition), Pct(clean_accuracy)),
+      clean_accuracy < kPaperBestDistanceAccuracy
+          ? "the accuracy without any camera is lower than the paper's best because UI-PRMD's incorrect "
+            "executions are subtle and every verdict is for a subject the template never saw"
+          : "the accuracy without any camera is not below the paper's best, so the camera conditions alone "
+            "make the difference");
   s.json = json{{"movement", movement}, {"protocol", "leave-one-subject-out"},
                 {"repetitions_per_label", per_label}, {"clean_accuracy", clean_accuracy},
                 {"conditions", rows}}.dump();
@@ -758,11 +839,25 @@ SectionResult Ablation(Context& ctx) {
       ctx.Say(0.5 * vi / run_variants.size(), std::string("ablation: fitting for ") + run_variants[vi].name);
       preprocess[vi] = PrefittedWith(ctx, movements, *run_variants[vi].fit);
     }
+  // The raw row is the section 2 evaluation: shared when that has run, else computed here
+  // (with personal on, so that a later section can share it in turn).
+  const bool baseline_known = ctx.baseline.has_value();
   std::vector<eval::UiPrmdExperimentResult> results(run_variants.size());
-  ParallelFor(static_cast<int>(run_variants.size()), ctx.options.threads, [&](int vi) {
+  std::vector<int> to_run;
+  for (std::size_t vi = 0; vi < run_variants.size(); ++vi)
+    if (run_variants[vi].fit || !baseline_known) to_run.push_back(static_cast<int>(vi));
+  ParallelFor(static_cast<int>(to_run.size()), ctx.options.threads, [&](int k) {
+    const int vi = to_run[k];
     ctx.Say(0.5, std::string("ablation: evaluating ") + run_variants[vi].name);
-    results[vi] = RunEval(ctx, movements, preprocess[vi], {}, false, false, true);
+    const bool raw = !run_variants[vi].fit;
+    results[vi] = RunEval(ctx, movements, preprocess[vi], {}, false, raw, true);
   });
+  for (std::size_t vi = 0; vi < run_variants.size(); ++vi)
+    if (!run_variants[vi].fit) {
+      if (baseline_known) results[vi] = *ctx.baseline;
+      else ctx.baseline = results[vi];
+    }
+  std::vector<double> accuracies;
   for (std::size_t vi = 0; vi < run_variants.size(); ++vi) {
     const auto& v = run_variants[vi];
     const auto& r = results[vi];
@@ -775,9 +870,27 @@ SectionResult Ablation(Context& ctx) {
     }
     md += fmt::format("| {} | {} | {} | {} | {} |\n", v.name, v.paper, Pct(total.accuracy()),
                       Pct(total.balanced_accuracy()), Pct(r.recognition.accuracy()));
+    accuracies.push_back(total.accuracy());
     rows.push_back({{"variant", v.name}, {"paper", v.paper}, {"verdict", CountsJson(total)},
                     {"recognition_accuracy", r.recognition.accuracy()}});
   }
+  // The paper's claim is the order: every stage adds accuracy (raw < LM < PSO < LM-PSO).
+  bool increasing = true;
+  for (std::size_t vi = 1; vi < accuracies.size(); ++vi) increasing &= accuracies[vi] > accuracies[vi - 1];
+  const auto best = std::max_element(accuracies.begin(), accuracies.end()) - accuracies.begin();
+  const auto [low, high] = std::minmax_element(accuracies.begin(), accuracies.end());
+  // Points from the raw row to the LM-PSO row, the paper's ("74.25%" -> 74.25) and ours.
+  const double paper_gain = std::stod(variants.back().paper) - std::stod(variants.front().paper);
+  const double our_gain = 100.0 * (accuracies.back() - accuracies.front());
+  md += fmt::format(
+      "\nPaper: each stage adds accuracy ({} raw to {} LM-PSO, {:+.1f} points). Ours: {}, raw to LM-PSO "
+      "{:+.1f} points; best row \"{}\" ({}), all rows within {:.1f} points. Why ours differ: we think "
+      "because UI-PRMD's Kinect joints are already a clean, consistent skeleton, so fitting a model to "
+      "them has little to repair (and can only approximate them), whereas the paper's raw joints came "
+      "from a noisy detector; and the paper's rows are on Human3.6M, not these recordings.\n",
+      variants.front().paper, variants.back().paper, paper_gain,
+      increasing ? "the order holds" : "the order does not hold", our_gain, run_variants[best].name,
+      Pct(accuracies[best]), 100.0 * (*high - *low));
   s.markdown = md;
   s.json = json{{"movements", movements}, {"variants", rows}}.dump();
   return s;
@@ -981,10 +1094,42 @@ SectionResult Beyond(Context& ctx) {
       "the same movements with one thing changed.\n\n";
   std::string group;
   json rows = json::array();
+  // Feature sets (issue 9): the same plain scorer over each, see FeatureSetVerdicts.
+  std::vector<FeatureSet> sets = {FeatureSet::kSpecAngles, FeatureSet::kAllAngles, FeatureSet::kPositions,
+                                  FeatureSet::kScaledPositions};
+  if (ctx.options.reduced) sets = {FeatureSet::kSpecAngles, FeatureSet::kPositions};
+  std::vector<std::vector<LabelledMotion>> by_movement;
+  for (const auto& m : movements) by_movement.push_back(ReadMovement(ctx.uiprmd(), m));
+  const int num_movements = static_cast<int>(movements.size());
+  std::vector<eval::BinaryCounts> set_counts(sets.size() * movements.size());
+  // The variants' evaluations and the feature-set verdicts in one pool, so that no worker
+  // idles at the end of the first batch (7 variants on 2 threads leave one idle for a
+  // whole evaluation); every task writes its own slot, so threads do not change results.
+  // Rows whose change leaves the specs as written (e.g. DBA when the specs already use DBA)
+  // are the baseline evaluation: shared, not rerun.
+  const eval::UiPrmdExperimentResult& baseline = Baseline(ctx, movements);
   std::vector<eval::UiPrmdExperimentResult> results(run_variants.size());
-  ParallelFor(static_cast<int>(run_variants.size()), ctx.options.threads, [&](int vi) {
-    ctx.Say(0.8 * vi / run_variants.size(), "beyond: " + run_variants[vi].name);
-    results[vi] = RunEval(ctx, movements, {}, run_variants[vi].adjust, run_variants[vi].generic, false, false);
+  std::vector<int> to_run;
+  for (std::size_t vi = 0; vi < run_variants.size(); ++vi) {
+    if (!run_variants[vi].generic && AdjustIsNoOp(ctx.options.actions_dir, run_variants[vi].adjust))
+      results[vi] = baseline;
+    else
+      to_run.push_back(static_cast<int>(vi));
+  }
+  const int num_variants = static_cast<int>(to_run.size());
+  const int num_tasks = num_variants + static_cast<int>(set_counts.size());
+  ParallelFor(num_tasks, ctx.options.threads, [&](int task) {
+    if (task < num_variants) {
+      const int vi = to_run[task];
+      ctx.Say(static_cast<double>(task) / num_tasks, "beyond: " + run_variants[vi].name);
+      results[vi] = RunEval(ctx, movements, {}, run_variants[vi].adjust, run_variants[vi].generic, false, false);
+      return;
+    }
+    const int k = task - num_variants;
+    const FeatureSet set = sets[k / num_movements];
+    ctx.Say(static_cast<double>(task) / num_tasks, std::string("beyond: features, ") + FeatureSetName(set));
+    set_counts[k] = FeatureSetVerdicts(by_movement[k % num_movements],
+                                       SpecFor(ctx.options.actions_dir, movements[k % num_movements]), set);
   });
   for (std::size_t vi = 0; vi < run_variants.size(); ++vi) {
     const auto& v = run_variants[vi];
@@ -1004,10 +1149,6 @@ SectionResult Beyond(Context& ctx) {
     rows.push_back({{"group", v.group}, {"variant", v.name}, {"verdict", CountsJson(total)}});
   }
 
-  // Feature sets (issue 9): the same plain scorer over each, see FeatureSetVerdicts.
-  std::vector<FeatureSet> sets = {FeatureSet::kSpecAngles, FeatureSet::kAllAngles, FeatureSet::kPositions,
-                                  FeatureSet::kScaledPositions};
-  if (ctx.options.reduced) sets = {FeatureSet::kSpecAngles, FeatureSet::kPositions};
   md += "\nFeature sets: the paper's claim that joint angles beat raw coordinates because body size "
         "and position drop out (METHOD.md step 4). The learned score model above is built for angle "
         "components, so here every feature set goes through one plain scorer instead, the paper's "
@@ -1018,16 +1159,7 @@ SectionResult Beyond(Context& ctx) {
         "rows are comparable with each other, not with the rows above.\n\n"
         "| feature set | dimensions | verdict accuracy | balanced |\n|---|---|---|---|\n";
   json feature_rows = json::array();
-  std::vector<std::vector<LabelledMotion>> by_movement;
-  for (const auto& m : movements) by_movement.push_back(ReadMovement(ctx.uiprmd(), m));
-  const int num_movements = static_cast<int>(movements.size());
-  std::vector<eval::BinaryCounts> set_counts(sets.size() * movements.size());
-  ParallelFor(static_cast<int>(set_counts.size()), ctx.options.threads, [&](int k) {
-    const FeatureSet set = sets[k / num_movements];
-    ctx.Say(0.8 + 0.2 * k / set_counts.size(), std::string("beyond: features, ") + FeatureSetName(set));
-    set_counts[k] = FeatureSetVerdicts(by_movement[k % num_movements],
-                                       SpecFor(ctx.options.actions_dir, movements[k % num_movements]), set);
-  });
+  double best_angles = -1.0, best_positions = -1.0;
   for (std::size_t si = 0; si < sets.size(); ++si) {
     const FeatureSet set = sets[si];
     eval::BinaryCounts total;
@@ -1043,9 +1175,21 @@ SectionResult Beyond(Context& ctx) {
     }
     md += fmt::format("| {} | {} | {} | {} |\n", FeatureSetName(set), dims, Pct(total.accuracy()),
                       Pct(total.balanced_accuracy()));
+    const bool angles = set == FeatureSet::kSpecAngles || set == FeatureSet::kAllAngles;
+    double& best = angles ? best_angles : best_positions;
+    best = std::max(best, total.accuracy());
     feature_rows.push_back({{"group", "features"}, {"variant", FeatureSetName(set)}, {"verdict", CountsJson(total)}});
   }
-  md += fmt::format("\nDimensions per movement ({}).\n", fmt::join(movements, "/"));
+  md += fmt::format("\nDimensions per movement ({}).", fmt::join(movements, "/"));
+  if (best_angles >= 0.0 && best_positions >= 0.0)
+    md += fmt::format(
+        " Best angle set {}, best position set {}: {}.", Pct(best_angles), Pct(best_positions),
+        best_angles > best_positions
+            ? "the paper's claim holds here"
+            : "the paper's claim does not hold here. Why, we think: UI-PRMD's subjects stand in one place facing "
+              "one sensor, so position and body size vary little, while the standardised positions keep "
+              "information (e.g. compensations of the trunk) that the angles of the spec leave out");
+  md += "\n";
   s.markdown = md;
   s.json = json{{"movements", movements}, {"variants", rows}, {"feature_sets", feature_rows}}.dump();
   return s;

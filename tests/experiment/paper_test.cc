@@ -86,13 +86,13 @@ void CheckAccuraciesComeFromThePredictions(const fs::path& out_) {
                   c["false_positive"].get<int>(),
               80);
   }
-  // Distance/angle: leave-one-subject-out; reduced = 2 held-out subjects x 1 correct +
+  // Distance/angle: leave-one-subject-out; reduced = 1 held-out subject x 1 correct +
   // 1 incorrect repetition per condition.
   const json& distance = j["sections"]["distance"];
   EXPECT_EQ(distance["protocol"], "leave-one-subject-out");
   ASSERT_EQ(distance["conditions"].size(), 3u);  // 2 m, 3 m at 0 deg; 60 deg at 3 m
   for (const auto& c : distance["conditions"]) {
-    EXPECT_EQ(c["decisions"].get<int>(), 4);
+    EXPECT_EQ(c["decisions"].get<int>(), 2);
     EXPECT_DOUBLE_EQ(c["accuracy"].get<double>(), c["hits"].get<double>() / c["decisions"].get<double>());
   }
 }
@@ -105,7 +105,7 @@ void CheckTimesAreMeasured(const fs::path& out_) {
   }
 }
 
-// One reduced run (about a minute of CPU in release) checked by every part below, in one
+// One reduced run (about 15 s of CPU in release) checked by every part below, in one
 // test so that ctest, which runs each test in its own process, pays for it once.
 TEST(ReducedPaperRun, WritesConsistentOutputsComputedFromThePredictions) {
   const fs::path out = fs::temp_directory_path() / ("kinemo_paper_test_" + std::to_string(getpid()));
