@@ -112,6 +112,7 @@ LiftOptions NaiveLiftOptions() {
   o.min_valid_samples = 1;
   o.max_fill_radius_scale = 1.0;
   o.compensate_surface_offset = false;
+  o.occluded_below_confidence = 0.0;
   return o;
 }
 
@@ -185,9 +186,8 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
       if (options.fit) {
         t0 = std::chrono::steady_clock::now();
         try {
-          fit::FitOptions no_depth;
-          no_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
-          const fit::FitResult fitted = fit::FitMotion(lifted, no_depth);
+          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions({}));
+          DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
           acc.fitted.Add(truth, nullptr);
@@ -199,8 +199,8 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         try {
           fit::FitOptions with_depth;
           with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
-          with_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
-          const fit::FitResult fitted = fit::FitMotion(lifted, with_depth, &observations.pointers);
+          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(with_depth), &observations.pointers);
+          DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted_depth.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
           acc.fitted_depth.Add(truth, nullptr);

@@ -20,8 +20,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // depth ~0.24 m): Kinect-style trunk joints lie mid-body.
 double CoreJointRadiusM(CoreJoint joint) {
   switch (joint) {
-    case CoreJoint::kPelvis: return 0.10;
-    case CoreJoint::kSpine: return 0.10;
+    case CoreJoint::kPelvis: return 0.12;  // buttock depth / 2
+    case CoreJoint::kSpine: return 0.12;   // mean of waist and chest depth / 2
     case CoreJoint::kNeck: return 0.06;
     case CoreJoint::kHead: return 0.09;   // head circumference ~0.57 m
     case CoreJoint::kLeftShoulder:
@@ -57,6 +57,8 @@ bool LiftOptions::IsValid(std::string* error) const {
   };
   if (!(min_detector_confidence >= 0.0 && min_detector_confidence < 1.0))
     return fail("min_detector_confidence must be in [0, 1)");
+  if (!(occluded_below_confidence >= 0.0 && occluded_below_confidence <= 1.0))
+    return fail("occluded_below_confidence must be in [0, 1]");
   if (!(sample_radius_m > 0.0)) return fail("sample_radius_m must be positive");
   if (!(min_sample_radius_px >= 0.5 && max_sample_radius_px >= min_sample_radius_px))
     return fail("need 0.5 <= min_sample_radius_px <= max_sample_radius_px");
@@ -68,6 +70,8 @@ bool LiftOptions::IsValid(std::string* error) const {
   if (!(max_in_front_of_body_m > 0.0 && max_behind_body_m > 0.0)) return fail("body depth range must be positive");
   if (min_valid_samples < 1) return fail("min_valid_samples must be >= 1");
   if (!(max_fill_radius_scale >= 1.0)) return fail("max_fill_radius_scale must be >= 1");
+  if (!(occluded_estimate_confidence_factor > 0.0 && occluded_estimate_confidence_factor <= 1.0))
+    return fail("occluded_estimate_confidence_factor must be in (0, 1]");
   if (!(filled_confidence_factor > 0.0 && filled_confidence_factor <= 1.0))
     return fail("filled_confidence_factor must be in (0, 1]");
   if (!(full_support_fraction > 0.0 && full_support_fraction <= 1.0))
@@ -80,6 +84,8 @@ std::string_view ToString(LiftStatus status) {
     case LiftStatus::kLifted: return "lifted";
     case LiftStatus::kLiftedFilled: return "lifted_filled";
     case LiftStatus::kNotDetected: return "not_detected";
+    case LiftStatus::kOccluded: return "occluded";
+    case LiftStatus::kOccludedEstimated: return "occluded_estimated";
     case LiftStatus::kOutsideImage: return "outside_image";
     case LiftStatus::kNoDepth: return "no_depth";
     case LiftStatus::kBackgroundOnly: return "background_only";
@@ -92,6 +98,8 @@ void LiftSummary::Add(const LiftSummary& o) {
   lifted += o.lifted;
   filled += o.filled;
   not_detected += o.not_detected;
+  occluded += o.occluded;
+  occluded_estimated += o.occluded_estimated;
   outside_image += o.outside_image;
   no_depth += o.no_depth;
   background_only += o.background_only;
@@ -99,9 +107,11 @@ void LiftSummary::Add(const LiftSummary& o) {
 
 std::string LiftSummary::BriefReport() const {
   return fmt::format(
-      "{} keypoints: {} lifted ({} after hole filling), {} not detected, {} outside the image, "
-      "{} without depth, {} on background only",
-      keypoints, lifted, filled, not_detected, outside_image, no_depth, background_only);
+      "{} keypoints: {} lifted ({} after hole filling, {} occluded with depth from their neighbours), "
+      "{} not detected, {} occluded and left missing, {} outside the image, {} without depth, {} on "
+      "background only",
+      keypoints, lifted, filled, occluded_estimated, not_detected, occluded, outside_image, no_depth,
+      background_only);
 }
 
 std::vector<double> SurfaceToCentreOffsets(const SkeletonLayout& layout) {
@@ -123,6 +133,15 @@ KeypointLifter::KeypointLifter(LiftOptions options, std::vector<double> surface_
     if (!(o >= 0.0 && o < 1.0)) throw InvalidArgument("surface offsets must be in [0, 1) m");
   const int n = options_.grid_samples_per_axis;
   samples_.reserve(static_cast<std::size_t>(n) * n * 16);
+}
+
+KeypointLifter::KeypointLifter(LiftOptions options, const SkeletonLayout& layout)
+    : KeypointLifter(options, SurfaceToCentreOffsets(layout)) {
+  neighbours_.resize(layout.num_joints());
+  for (int j = 0; j < layout.num_joints(); ++j) {
+    if (layout.parent(j) >= 0) neighbours_[j].push_back(layout.parent(j));
+    for (int c : layout.children(j)) neighbours_[j].push_back(c);
+  }
 }
 
 int KeypointLifter::GatherSamples(const DepthImage& depth, double u, double v, double radius_px) const {
@@ -229,6 +248,10 @@ LiftedKeypoints KeypointLifter::Lift(const DepthImage& depth, const PinholeCamer
       ++local.outside_image;
       continue;
     }
+    if (keypoints.confidences[j] < options_.occluded_below_confidence) {
+      out.status[j] = LiftStatus::kOccluded;  // pass 3 may estimate its depth
+      continue;
+    }
     if (out.body_depth_m <= 0.0) {
       out.status[j] = LiftStatus::kNoDepth;
       ++local.no_depth;
@@ -270,8 +293,71 @@ LiftedKeypoints KeypointLifter::Lift(const DepthImage& depth, const PinholeCamer
     ++local.lifted;
     local.filled += filled;
   }
+  // Pass 3: occluded keypoints at their lifted neighbours' depth (never in front of the
+  // occluder). In rounds, each using only the joints settled before it, so chains of
+  // occluded joints (a trunk turned away, arms over the hips) are reached from their
+  // nearest lifted joint and the result does not depend on joint order.
+  const bool estimate = options_.estimate_occluded_depth && static_cast<int>(neighbours_.size()) == joints;
+  std::vector<double> neighbour_z;
+  std::vector<int> settled_in_round(joints, -1);
+  for (int j = 0; j < joints; ++j)
+    if (out.status[j] == LiftStatus::kLifted || out.status[j] == LiftStatus::kLiftedFilled) settled_in_round[j] = 0;
+  for (int round = 1; estimate; ++round) {
+    bool changed = false;
+    for (int j = 0; j < joints; ++j) {
+      if (out.status[j] != LiftStatus::kOccluded) continue;
+      neighbour_z.clear();
+      for (int k : neighbours_[j])
+        if (settled_in_round[k] >= 0 && settled_in_round[k] < round) neighbour_z.push_back(out.points(2, k));
+      if (neighbour_z.empty()) continue;
+      const Eigen::Vector2d p = keypoints.pixels.col(j);
+      const double offset = offsets_.empty() ? 0.0 : offsets_[j];
+      double z = Median(neighbour_z);
+      if (out.body_depth_m > 0.0) {
+        const double radius =
+            std::clamp(options_.sample_radius_m * std::max(camera.fx(), camera.fy()) / out.body_depth_m,
+                       options_.min_sample_radius_px, options_.max_sample_radius_px);
+        int cluster_size = 0;
+        bool background_only = false;
+        if (GatherSamples(depth, p.x(), p.y(), radius) >= options_.min_valid_samples) {
+          const double occluder_z = SelectSurfaceDepth(out.body_depth_m, &cluster_size, &background_only);
+          if (cluster_size > 0) z = std::max(z, occluder_z + offset);
+        }
+      }
+      out.points.col(j) = camera.BackProject(p, z);
+      out.confidences[j] = keypoints.confidences[j] * options_.occluded_estimate_confidence_factor;
+      out.status[j] = LiftStatus::kOccludedEstimated;
+      settled_in_round[j] = round;
+      ++local.lifted;
+      ++local.occluded_estimated;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  for (int j = 0; j < joints; ++j) local.occluded += out.status[j] == LiftStatus::kOccluded;
   if (summary) summary->Add(local);
   return out;
+}
+
+WorldLiftedFrame LiftFrameToWorld(const KeypointLifter& lifter, const CameraCalibration& calibration,
+                                  const DepthImage& depth, const Keypoints2D& keypoints, LiftSummary* summary) {
+  const PinholeCamera& depth_camera = calibration.depth_camera;
+  if (depth.width() != depth_camera.width() || depth.height() != depth_camera.height())
+    throw InvalidArgument(fmt::format("depth image {}x{}, the depth camera is {}x{}", depth.width(), depth.height(),
+                                      depth_camera.width(), depth_camera.height()));
+  // Depth looked up at colour-image keypoints must be in the colour camera's geometry.
+  const LiftedKeypoints lifted =
+      calibration.color_camera
+          ? lifter.Lift(RegisterDepthToColor(depth, depth_camera, *calibration.color_camera, calibration.depth_to_color),
+                        *calibration.color_camera, keypoints, summary)
+          : lifter.Lift(depth, depth_camera, keypoints, summary);
+  const RigidTransform world_T_camera = calibration.keypoint_camera_to_world();
+  WorldLiftedFrame frame;
+  frame.positions = Eigen::Matrix3Xd::Constant(3, lifted.points.cols(), kNaN);
+  frame.confidences = lifted.confidences;
+  for (int j = 0; j < lifted.points.cols(); ++j)
+    if (lifted.confidences[j] > 0.0) frame.positions.col(j) = world_T_camera * Eigen::Vector3d(lifted.points.col(j));
+  return frame;
 }
 
 Motion LiftRecording(const Recording& recording, const RecordingLiftOptions& options,
@@ -280,10 +366,7 @@ Motion LiftRecording(const Recording& recording, const RecordingLiftOptions& opt
   if (!options.IsValid(&error)) throw InvalidArgument("RecordingLiftOptions: " + error);
   const auto start = std::chrono::steady_clock::now();
   const RecordingInfo& info = recording.info();
-  const CameraCalibration& calibration = info.calibration;
-  const KeypointLifter lifter(options.lift, SurfaceToCentreOffsets(*info.layout));
-  const PinholeCamera& camera = calibration.keypoint_camera();
-  const RigidTransform world_T_camera = calibration.keypoint_camera_to_world();
+  const KeypointLifter lifter(options.lift, *info.layout);
   Motion motion(info.layout, info.rate_hz);
   motion.Reserve(recording.num_frames());
   RecordingLiftSummary local;
@@ -292,16 +375,9 @@ Motion LiftRecording(const Recording& recording, const RecordingLiftOptions& opt
     const Keypoints2D keypoints =
         recording.ReadKeypoints(f, options.person, previous.num_joints() > 0 ? &previous : nullptr);
     if ((keypoints.confidences.array() > 0.0).any()) previous = keypoints;
-    DepthImage depth = recording.ReadDepth(f);
-    if (calibration.color_camera)
-      depth = RegisterDepthToColor(depth, calibration.depth_camera, *calibration.color_camera,
-                                   calibration.depth_to_color);
-    const LiftedKeypoints lifted = lifter.Lift(depth, camera, keypoints, &local.keypoints);
-    Motion::Frame frame(3, lifted.points.cols());
-    for (int j = 0; j < lifted.points.cols(); ++j)
-      frame.col(j) = lifted.confidences[j] > 0.0 ? Eigen::Vector3d(world_T_camera * Eigen::Vector3d(lifted.points.col(j)))
-                                                 : Eigen::Vector3d::Constant(kNaN);
-    motion.AppendFrame(frame, lifted.confidences, f / info.rate_hz);
+    const WorldLiftedFrame lifted =
+        LiftFrameToWorld(lifter, info.calibration, recording.ReadDepth(f), keypoints, &local.keypoints);
+    motion.AppendFrame(lifted.positions, lifted.confidences, f / info.rate_hz);
   }
   local.frames = recording.num_frames();
   local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -1,5 +1,9 @@
 #include "kinemo/depth/recording_fit.h"
 
+#include <fmt/format.h>
+
+#include "kinemo/core/error.h"
+
 namespace kinemo::depth {
 
 RecordingDepthObservations LoadDepthObservations(const Recording& recording, const DepthObservationOptions& options) {
@@ -15,18 +19,36 @@ RecordingDepthObservations LoadDepthObservations(const Recording& recording, con
   return result;
 }
 
+fit::FitOptions LiftedFitOptions(fit::FitOptions fit_options, const RecordingFitOptions& options) {
+  fit_options.model.min_confidence = options.bone_length_min_confidence;
+  fit_options.model.estimate_unseen_bones = options.estimate_unseen_bones;
+  return fit_options;
+}
+
+void DropUnobservedJoints(const Motion& observed, Motion* fitted) {
+  if (observed.num_joints() != fitted->num_joints())
+    throw InvalidArgument(fmt::format("DropUnobservedJoints: {} observed joints, {} fitted", observed.num_joints(),
+                                      fitted->num_joints()));
+  if (observed.empty()) return;
+  const std::vector<int> missing = observed.MissingPerJoint();
+  for (int j = 0; j < fitted->num_joints(); ++j)
+    if (missing[j] == observed.num_frames())
+      for (int f = 0; f < fitted->num_frames(); ++f) fitted->SetMissing(f, j);
+}
+
 RecordingFitResult FitRecording(const Recording& recording, fit::FitOptions fit_options,
                                 const RecordingFitOptions& options) {
   RecordingFitResult result;
   result.lifted = LiftRecording(recording, options.lift, &result.lift_summary);
-  fit_options.model.min_confidence = options.bone_length_min_confidence;
+  fit_options = LiftedFitOptions(std::move(fit_options), options);
   if (!options.use_depth_term) {
     result.fit = fit::FitMotion(result.lifted, fit_options);
-    return result;
+  } else {
+    if (fit_options.depth_surface_offset_m == 0.0) fit_options.depth_surface_offset_m = options.depth_surface_offset_m;
+    const RecordingDepthObservations observations = LoadDepthObservations(recording, options.observation);
+    result.fit = fit::FitMotion(result.lifted, fit_options, &observations.pointers);
   }
-  if (fit_options.depth_surface_offset_m == 0.0) fit_options.depth_surface_offset_m = options.depth_surface_offset_m;
-  const RecordingDepthObservations observations = LoadDepthObservations(recording, options.observation);
-  result.fit = fit::FitMotion(result.lifted, fit_options, &observations.pointers);
+  if (options.drop_unobserved_joints) DropUnobservedJoints(result.lifted, &result.fit.fitted);
   return result;
 }
 

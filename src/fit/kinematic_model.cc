@@ -361,6 +361,68 @@ Pose KinematicModel::RestPose() const {
   return pose;
 }
 
+std::string_view ToString(BoneLengthSource source) {
+  switch (source) {
+    case BoneLengthSource::kNone: return "none";
+    case BoneLengthSource::kMeasured: return "measured";
+    case BoneLengthSource::kLowConfidence: return "low_confidence";
+    case BoneLengthSource::kMirrored: return "mirrored";
+    case BoneLengthSource::kRestOffset: return "rest_offset";
+    case BoneLengthSource::kParentBone: return "parent_bone";
+  }
+  return "unknown";
+}
+
+namespace {
+
+// ModelOptions::estimate_unseen_bones: fills the bones left at kNone (other than the
+// root), in topological order so a parent bone is known before its children.
+void EstimateUnseenBones(const Motion& motion, std::vector<double>* lengths,
+                         std::vector<BoneLengthSource>* source) {
+  const SkeletonLayout& layout = motion.layout();
+  const std::vector<int> mirror = MirroredJoints(layout);
+  const auto& rest = layout.rest_offsets();
+  // Body size relative to the layout's rest pose, from the measured bones.
+  std::vector<double> ratios;
+  if (!rest.empty())
+    for (int j = 0; j < layout.num_joints(); ++j)
+      if ((*source)[j] == BoneLengthSource::kMeasured && rest[j].norm() > 1e-9)
+        ratios.push_back((*lengths)[j] / rest[j].norm());
+  const double size_ratio = ratios.empty() ? 0.0 : Median(ratios);
+  for (int j : layout.topological_order()) {
+    const int p = layout.parent(j);
+    if (p < 0 || (*source)[j] != BoneLengthSource::kNone) continue;
+    std::vector<double> present;
+    for (int f = 0; f < motion.num_frames(); ++f)
+      if (!motion.is_missing(f, j) && !motion.is_missing(f, p) && motion.confidence(f, j) > 0.0 &&
+          motion.confidence(f, p) > 0.0) {
+        const double length = (motion.position(f, j) - motion.position(f, p)).norm();
+        if (std::isfinite(length) && length > 0) present.push_back(length);
+      }
+    const int m = mirror[j];
+    if (!present.empty()) {
+      (*lengths)[j] = Median(present);
+      (*source)[j] = BoneLengthSource::kLowConfidence;
+    } else if (m >= 0 && m != j && (*source)[m] != BoneLengthSource::kNone) {
+      (*lengths)[j] = (*lengths)[m];
+      (*source)[j] = BoneLengthSource::kMirrored;
+    } else if (size_ratio > 0.0 && rest[j].norm() > 1e-9) {
+      (*lengths)[j] = size_ratio * rest[j].norm();
+      (*source)[j] = BoneLengthSource::kRestOffset;
+    } else if (const int g = layout.parent(p); g >= 0 && (*lengths)[p] > 0.0) {
+      (*lengths)[j] = (*lengths)[p];
+      (*source)[j] = BoneLengthSource::kParentBone;
+    } else {
+      throw InvalidArgument(fmt::format(
+          "kinematic model: bone {} -> {} is never seen and has no mirrored, rest-pose or parent "
+          "bone to estimate it from",
+          layout.joint_name(p), layout.joint_name(j)));
+    }
+  }
+}
+
+}  // namespace
+
 KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& options,
                                    ModelSummary* summary) {
   std::string error;
@@ -382,9 +444,12 @@ KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& opt
       }
   std::vector<double> lengths(n, 0.0), spread(n, 0.0);
   std::vector<int> counts(n, 0);
+  std::vector<BoneLengthSource> source(n, BoneLengthSource::kNone);
   for (const Bone& b : layout.bones()) {
     const auto& s = samples[b.child];
     counts[b.child] = static_cast<int>(s.size());
+    if (static_cast<int>(s.size()) < options.min_frames_per_bone && options.estimate_unseen_bones)
+      continue;  // bridged below, once every measurable bone is known
     if (static_cast<int>(s.size()) < options.min_frames_per_bone)
       throw InvalidArgument(fmt::format(
           "kinematic model: bone {} -> {} has {} frames with both ends at confidence >= {} "
@@ -392,11 +457,13 @@ KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& opt
           layout.joint_name(b.parent), layout.joint_name(b.child), s.size(), options.min_confidence,
           options.min_frames_per_bone));
     lengths[b.child] = Median(s);
+    source[b.child] = BoneLengthSource::kMeasured;
     std::vector<double> deviation;
     deviation.reserve(s.size());
     for (double v : s) deviation.push_back(std::abs(v - lengths[b.child]));
     spread[b.child] = Median(deviation);
   }
+  if (options.estimate_unseen_bones) EstimateUnseenBones(motion, &lengths, &source);
   if (options.symmetric_bone_lengths) {
     lengths = internal::AverageMirroredBoneLengths(layout, lengths);
   }
@@ -446,6 +513,7 @@ KinematicModel BuildKinematicModel(const Motion& motion, const ModelOptions& opt
   if (summary) {
     summary->frames_used_for_lengths = motion.num_frames();
     summary->samples_per_bone = counts;
+    summary->bone_source = source;
     summary->length_spread_m = spread;
     summary->message = fmt::format("{} bones calibrated from {} frames", layout.bones().size(),
                                    motion.num_frames());

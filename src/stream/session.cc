@@ -142,7 +142,6 @@ struct Session::Impl {
 
   // 2D keypoints + depth input (when options.depth_input is set).
   std::optional<depth::KeypointLifter> lifter;
-  depth::RigidTransform world_T_keypoint_camera;
 
   // Fitting.
   Motion length_buffer;  // first frames (output layout) for bone lengths
@@ -206,8 +205,7 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
                                       tmpl->spec.id, tmpl->num_frames(), tmpl->num_angles()));
   angle_names = tmpl->angles;
   if (options.depth_input) {
-    lifter.emplace(options.depth_input->lift, depth::SurfaceToCentreOffsets(*layout));
-    world_T_keypoint_camera = options.depth_input->calibration.keypoint_camera_to_world();
+    lifter.emplace(options.depth_input->lift, *layout);
   }
 
   // Which input joints the angles need (to tell tracked from untracked frames), and a
@@ -354,22 +352,13 @@ FrameInput Session::Impl::Lift(const KeypointFrameInput& input,
                                         "not finite",
                                         frames, j, layout->joint_name(j)));
   }
-  // Depth looked up at colour-image keypoints must be in the colour camera's geometry
-  // (as depth::LiftRecording does for recorded folders).
-  const depth::LiftedKeypoints lifted =
-      calibration.color_camera
-          ? lifter->Lift(depth::RegisterDepthToColor(input.depth, depth_camera,
-                                                     *calibration.color_camera,
-                                                     calibration.depth_to_color),
-                         *calibration.color_camera, input.keypoints, summary)
-          : lifter->Lift(input.depth, depth_camera, input.keypoints, summary);
+  // The same per-frame lifting as depth::LiftRecording (registration, lift, world frame).
+  depth::WorldLiftedFrame lifted =
+      depth::LiftFrameToWorld(*lifter, calibration, input.depth, input.keypoints, summary);
   FrameInput frame;
   frame.time_s = input.time_s;
-  frame.positions.setConstant(3, n, kNaN);
-  frame.confidences = lifted.confidences;
-  for (int j = 0; j < n; ++j)
-    if (lifted.confidences[j] > 0.0)
-      frame.positions.col(j) = world_T_keypoint_camera * Eigen::Vector3d(lifted.points.col(j));
+  frame.positions = std::move(lifted.positions);
+  frame.confidences = std::move(lifted.confidences);
   return frame;
 }
 

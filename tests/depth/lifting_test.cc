@@ -6,6 +6,7 @@
 
 #include "kinemo/core/error.h"
 #include "kinemo/depth/depth_observation.h"
+#include "kinemo/depth/recording_fit.h"
 #include "test_util.h"
 
 namespace kinemo::depth {
@@ -147,6 +148,49 @@ TEST(KeypointLifter, NoisyDepthGivesCentimetreAccuracy) {
   EXPECT_LT(worst, 0.006) << "median of ~60 samples: ~1.25 x 8.9 mm / sqrt(60) ~ 1.4 mm";
 }
 
+// The scene with an occluder (a forearm across the body) at 1.9 m over rows [250, 320).
+DepthImage SceneWithOccluder() {
+  DepthImage depth = Scene();
+  for (int v = 250; v < 320; ++v)
+    for (int u = kBodyLeft; u < kBodyRight; ++u) depth.set_depth_m(u, v, 1.9);
+  return depth;
+}
+
+TEST(KeypointLifter, OccludedKeypointsTakeTheirNeighboursDepthNotTheOccluders) {
+  // A chain a -> b -> c down the body; b and c are behind the occluder, and the detector
+  // says so with a low confidence. c's only neighbour is b: reached in a second round.
+  const auto layout = std::make_shared<const SkeletonLayout>(
+      "chain", std::vector<std::string>{"a", "b", "c"}, std::vector<int>{-1, 0, 1});
+  const PinholeCamera camera = SceneCamera();
+  Keypoints2D k = At({{250, 150}, {250, 270}, {250, 300}});
+  k.confidences[1] = k.confidences[2] = 0.2;
+  LiftSummary summary;
+  const LiftedKeypoints out = KeypointLifter(NoOffset(), *layout).Lift(SceneWithOccluder(), camera, k, &summary);
+  EXPECT_EQ(out.status[0], LiftStatus::kLifted);
+  for (int j : {1, 2}) {
+    EXPECT_EQ(out.status[j], LiftStatus::kOccludedEstimated) << j;
+    EXPECT_NEAR(out.points(2, j), kBodyM, 1e-3) << "the neighbour's depth, not the occluder's 1.9 m";
+    EXPECT_NEAR(out.confidences[j], 0.2 * LiftOptions{}.occluded_estimate_confidence_factor, 1e-12);
+  }
+  EXPECT_EQ(summary.occluded_estimated, 2);
+  EXPECT_EQ(summary.occluded, 0);
+
+  // Without the layout (or with the estimate off) they stay missing; with the occlusion
+  // test off they are lifted onto the occluder, as the simplest lifter does.
+  LiftOptions no_estimate = NoOffset();
+  no_estimate.estimate_occluded_depth = false;
+  for (const KeypointLifter& lifter : {KeypointLifter(NoOffset(), {}), KeypointLifter(no_estimate, *layout)}) {
+    const LiftedKeypoints missing = lifter.Lift(SceneWithOccluder(), camera, k);
+    EXPECT_EQ(missing.status[1], LiftStatus::kOccluded);
+    EXPECT_EQ(missing.confidences[1], 0.0);
+    EXPECT_FALSE(missing.points.col(1).allFinite());
+  }
+  LiftOptions lift_all = NoOffset();
+  lift_all.occluded_below_confidence = 0.0;
+  const LiftedKeypoints on_occluder = KeypointLifter(lift_all, *layout).Lift(SceneWithOccluder(), camera, k);
+  EXPECT_NEAR(on_occluder.points(2, 1), 1.9, 1e-3);
+}
+
 TEST(KeypointLifter, RejectsInvalidOptionsAndMismatchedInputs) {
   LiftOptions bad;
   bad.sample_radius_m = -1;
@@ -165,7 +209,7 @@ TEST(SurfaceToCentreOffsets, CoversTheCoreOfEveryLayout) {
     const auto layout = GetLayout(id);
     const auto offsets = SurfaceToCentreOffsets(*layout);
     ASSERT_EQ(static_cast<int>(offsets.size()), layout->num_joints()) << id;
-    for (double o : offsets) EXPECT_TRUE(o > 0.0 && o <= 0.1) << id;
+    for (double o : offsets) EXPECT_TRUE(o > 0.0 && o <= 0.125) << id;  // <= half the chest depth
   }
   const auto coco = GetLayout("coco17");
   const auto offsets = SurfaceToCentreOffsets(*coco);
@@ -216,6 +260,32 @@ TEST(DepthImageObservation, MeasuredDepthIsTheFrontSurfacePlusTheCentreOffset) {
   EXPECT_FALSE(empty.MeasuredDepth({250, 200}).has_value());
   KINEMO_EXPECT_THROW_WITH(DepthImageObservation(SceneCamera(), RigidTransform{}, std::make_shared<DepthImage>(8, 8)),
                            InvalidArgument, "must match the camera");
+}
+
+}  // namespace
+}  // namespace kinemo::depth
+
+namespace kinemo::depth {
+namespace {
+
+TEST(DropUnobservedJoints, RemovesOnlyJointsNeverObserved) {
+  const auto layout = GetLayout("core16");
+  Motion observed(layout, 30), fitted(layout, 30);
+  for (int f = 0; f < 3; ++f) {
+    Eigen::VectorXd c = Eigen::VectorXd::Ones(kNumCoreJoints);
+    c[3] = 0.0;             // never observed
+    c[8] = f == 1 ? 1 : 0;  // observed once: the fit's bridge is kept
+    observed.AppendFrame(Eigen::Matrix3Xd::Zero(3, kNumCoreJoints), c);
+    fitted.AppendFrame(Eigen::Matrix3Xd::Ones(3, kNumCoreJoints), Eigen::VectorXd::Ones(kNumCoreJoints));
+  }
+  DropUnobservedJoints(observed, &fitted);
+  for (int f = 0; f < 3; ++f) {
+    EXPECT_TRUE(fitted.is_missing(f, 3));
+    EXPECT_FALSE(fitted.is_missing(f, 8));
+    EXPECT_FALSE(fitted.is_missing(f, 0));
+  }
+  Motion other(GetLayout("coco17"), 30);
+  KINEMO_EXPECT_THROW_WITH(DropUnobservedJoints(other, &fitted), InvalidArgument, "17 observed joints, 16 fitted");
 }
 
 }  // namespace

@@ -230,5 +230,41 @@ TEST(MirroredJoints, PairsLeftAndRightByName) {
   EXPECT_EQ(m2[o.JointIndex("LKnee")], o.JointIndex("RKnee"));
 }
 
+
+TEST(BuildKinematicModel, BridgesUnseenBonesOnlyWhenAsked) {
+  // A depth camera's view: the left wrist never seen, the head only at low confidence, both
+  // ankles out of view. Core-16 order: 3 head, 8/9 wrists, 12/13 knees, 14/15 ankles.
+  const std::vector<double> lengths = {0,    0.25, 0.25, 0.25, 0.18, 0.18, 0.30, 0.30,
+                                       0.26, 0.26, 0.10, 0.10, 0.43, 0.43, 0.42, 0.42};
+  const auto truth = std::make_shared<const KinematicModel>(CoreLayout(), lengths);
+  std::mt19937_64 rng(5);
+  Motion motion(CoreLayout(), 30);
+  for (int f = 0; f < 10; ++f) {
+    Eigen::VectorXd c = Eigen::VectorXd::Ones(kNumCoreJoints);
+    c[8] = c[14] = c[15] = 0.0;
+    c[3] = 0.4;
+    motion.AppendFrame(testing::Positions(*truth, testing::PlausiblePose(*truth, 0.5, 0.2 * f, &rng)), c);
+  }
+  try {
+    BuildKinematicModel(motion, {});
+    ADD_FAILURE() << "an unseen bone must be refused by default";
+  } catch (const InvalidArgument& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("cannot calibrate"));
+  }
+  ModelSummary summary;
+  const KinematicModel model = BuildKinematicModel(motion, {.estimate_unseen_bones = true}, &summary);
+  ASSERT_EQ(static_cast<int>(summary.bone_source.size()), kNumCoreJoints);
+  EXPECT_EQ(summary.bone_source[0], BoneLengthSource::kNone);
+  EXPECT_EQ(summary.bone_source[9], BoneLengthSource::kMeasured);
+  EXPECT_EQ(summary.bone_source[8], BoneLengthSource::kMirrored);
+  EXPECT_NEAR(model.joint(8).bone_length_m, 0.26, 1e-9);
+  EXPECT_EQ(summary.bone_source[3], BoneLengthSource::kLowConfidence);
+  EXPECT_NEAR(model.joint(3).bone_length_m, 0.25, 1e-9);
+  // Neither ankle is ever seen and core16 has no rest offsets: the shank copies the thigh.
+  EXPECT_EQ(summary.bone_source[14], BoneLengthSource::kParentBone);
+  EXPECT_NEAR(model.joint(14).bone_length_m, 0.43, 1e-9);
+  EXPECT_EQ(ToString(BoneLengthSource::kParentBone), "parent_bone");
+}
+
 }  // namespace
 }  // namespace kinemo::fit

@@ -36,6 +36,27 @@ struct LiftOptions {
   // Keypoints with a lower detector confidence are treated as undetected. OpenPose's own
   // rendering threshold is 0.05 (its --render_threshold default).
   double min_detector_confidence = 0.05;
+  // Keypoints the detector reports with a confidence below this (but at or above
+  // min_detector_confidence) are taken as occluded: detectors still place a joint hidden
+  // behind the body or a limb, at a low confidence (OpenPose's guessed joints typically
+  // score below 0.3-0.4; Kinect's "inferred" state is the same idea), and its pixel then
+  // shows the occluder, whose depth lies in front of the joint (on simulated recordings
+  // such joints were lifted 13 cm too near on average, docs/results/depth.md). They stay
+  // The depth at their pixel is not used (status kOccluded). 0 = lift every detected
+  // keypoint at its pixel's depth.
+  double occluded_below_confidence = 0.4;
+  // An occluded keypoint's depth estimated from its skeleton neighbours (parent and
+  // children in the layout) that were lifted from their own depth: the median of their
+  // joint-centre depths, and never in front of the occluder's surface plus the joint's
+  // offset. Neighbouring joints lie within a bone length of each other, and a bone seen
+  // across the image is mostly perpendicular to the viewing ray, so this is the depth
+  // the fit would otherwise have to guess (status kOccludedEstimated). Its confidence is
+  // the detector's x occluded_estimate_confidence_factor, so it carries little weight and
+  // is below the bone-length threshold of RecordingFitOptions (0.3). Needs the layout
+  // (the KeypointLifter constructor that takes one); without a lifted neighbour, or when
+  // false, the joint stays missing (kOccluded) for the fitter to bridge.
+  bool estimate_occluded_depth = true;
+  double occluded_estimate_confidence_factor = 0.5;
   // Radius of the sampling disc at the body's depth: 4 cm, about a forearm's radius, so the
   // disc covers the limb at the keypoint and a little background at its edges.
   double sample_radius_m = 0.04;
@@ -81,6 +102,8 @@ enum class LiftStatus {
   kLifted,
   kLiftedFilled,     // lifted after growing the disc over a hole
   kNotDetected,      // detector confidence below the threshold
+  kOccluded,         // detector confidence marks the joint as hidden (occluded_below_confidence)
+  kOccludedEstimated,  // hidden; depth estimated from lifted skeleton neighbours
   kOutsideImage,     // keypoint pixel outside the image
   kNoDepth,          // no valid depth near the keypoint
   kBackgroundOnly,   // depth only outside the body's depth range (e.g. the wall)
@@ -100,6 +123,8 @@ struct LiftSummary {
   int lifted = 0;
   int filled = 0;
   int not_detected = 0;
+  int occluded = 0;            // left missing
+  int occluded_estimated = 0;  // depth from neighbours (counted in lifted as well)
   int outside_image = 0;
   int no_depth = 0;
   int background_only = 0;
@@ -121,6 +146,9 @@ class KeypointLifter {
   // `surface_offsets_m`: one per joint (SurfaceToCentreOffsets), or empty for none.
   // Throws InvalidArgument when the options are invalid.
   KeypointLifter(LiftOptions options, std::vector<double> surface_offsets_m);
+  // For `layout`'s keypoints: SurfaceToCentreOffsets(layout) and the layout's tree for
+  // occluded keypoints (LiftOptions::estimate_occluded_depth).
+  KeypointLifter(LiftOptions options, const SkeletonLayout& layout);
 
   // `depth` must be in `camera`'s geometry (register first when keypoints come from a
   // colour camera). Returns points in `camera`'s frame.
@@ -137,8 +165,24 @@ class KeypointLifter {
 
   LiftOptions options_;
   std::vector<double> offsets_;
+  std::vector<std::vector<int>> neighbours_;  // per joint: parent and children; empty = no layout
   mutable std::vector<float> samples_;
 };
+
+// One frame in the world frame of `calibration`: registers `depth` (depth-camera geometry)
+// to the colour camera when the calibration has one (keypoints are then in colour pixels),
+// lifts with `lifter` in the keypoint camera and moves the points by
+// keypoint_camera_to_world(). The one per-frame step shared by LiftRecording (recorded
+// folders) and the live session (stream::Session, keypoint + depth input).
+struct WorldLiftedFrame {
+  Eigen::Matrix3Xd positions;   // 3 x joints, world frame; NaN where confidences == 0
+  Eigen::VectorXd confidences;  // as LiftedKeypoints::confidences
+};
+// Throws InvalidArgument when `depth` is not the depth camera's size or the keypoints do
+// not match the lifter's surface offsets (KeypointLifter::Lift).
+WorldLiftedFrame LiftFrameToWorld(const KeypointLifter& lifter, const CameraCalibration& calibration,
+                                  const DepthImage& depth, const Keypoints2D& keypoints,
+                                  LiftSummary* summary = nullptr);
 
 // Lifts every frame of a recording into its world frame (the calibration's camera_to_world),
 // registering depth to the colour camera when keypoints are in colour pixels. The motion

@@ -27,7 +27,23 @@ struct RecordingFitOptions {
   // detections on partly covered limbs and drops occluded joints (x 0.35 in the simulator,
   // OpenPose typically < 0.3 for guessed joints).
   double bone_length_min_confidence = 0.3;
+  // Bridge bones the recording never shows confidently (ModelOptions::estimate_unseen_bones)
+  // instead of refusing the recording: a depth camera leaves joints unseen (a head tip on
+  // the background, feet out of view at 2 m, occluded joints left missing by the lifter).
+  bool estimate_unseen_bones = true;
+  // Joints never lifted in any frame are set missing in the fitted output: the fit can
+  // only guess them (their bone lengths are estimates, their angles unconstrained).
+  bool drop_unobserved_joints = true;
 };
+
+// The fit options FitRecording uses on lifted joints: `fit_options` with
+// model.min_confidence = bone_length_min_confidence and the unseen-bone bridging.
+fit::FitOptions LiftedFitOptions(fit::FitOptions fit_options, const RecordingFitOptions& options = {});
+
+// Sets missing, in every frame of `fitted`, the joints that `observed` never has (all
+// frames missing). Both in the same layout (FitResult::fitted is in the input's layout);
+// throws InvalidArgument when the joint counts differ.
+void DropUnobservedJoints(const Motion& observed, Motion* fitted);
 
 // The depth images of a recording as fit::DepthObservation objects, one per frame, in the
 // depth camera's geometry with the calibration's camera_to_world.

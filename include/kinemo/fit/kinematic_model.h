@@ -99,14 +99,36 @@ struct ModelOptions {
   // frame, averaged), because every sensor places these joints differently; the
   // canonical directions are used when false.
   bool estimate_rest_directions = true;
-  // Bones with fewer confident frames than this get an error (the model would be a guess).
+  // Bones with fewer confident frames than this get an error (the model would be a guess),
+  // unless estimate_unseen_bones is set.
   int min_frames_per_bone = 1;
+  // Bridge bones that are (almost) never confidently seen instead of refusing the
+  // recording: such a bone takes, in this order, the median over frames where both ends
+  // are present at any confidence > 0; its mirrored bone's length; the layout's rest
+  // offset scaled by the body's size (median measured/rest ratio of the calibrated
+  // bones); its parent bone's length. A depth camera leaves some joints unseen for a
+  // whole recording (a head tip above the head, feet out of view, a side turned away);
+  // the fit still needs the whole tree. ModelSummary::bone_source says which bones were
+  // estimated and how. Off by default: with clean mocap input an unseen bone is an error.
+  bool estimate_unseen_bones = false;
 
   bool IsValid(std::string* error) const;
 };
 
+// How a bone's length was obtained (ModelOptions::estimate_unseen_bones).
+enum class BoneLengthSource {
+  kNone,            // the root: no bone
+  kMeasured,        // median over frames with both ends confident
+  kLowConfidence,   // median over frames with both ends present at any confidence
+  kMirrored,        // the mirrored bone's length
+  kRestOffset,      // the layout's rest offset scaled by the body's size
+  kParentBone,      // the parent bone's length (nothing else known)
+};
+std::string_view ToString(BoneLengthSource source);
+
 struct ModelSummary {
   int frames_used_for_lengths = 0;
+  std::vector<BoneLengthSource> bone_source;  // per model joint (kNone for the root)
   std::vector<int> samples_per_bone;       // per model joint (0 for the root)
   std::vector<double> length_spread_m;     // per model joint: median absolute deviation
   std::string message;
