@@ -281,7 +281,8 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
   auto& out = depth->mutable_values();
   std::fill(out.begin(), out.end(), 0);
   // Which pixels survive: projector shadows and dropouts at discontinuities.
-  std::vector<std::uint8_t> invalid(n, 0);
+  invalid_.assign(n, 0);
+  std::vector<std::uint8_t>& invalid = invalid_;
   const float jump = static_cast<float>(options_.edge_jump_m);
   const double fb = options_.focal_px * options_.baseline_m;
   for (int v = 0; v < height; ++v) {
@@ -324,7 +325,9 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
   const int offset_x = static_cast<int>(fast.Next() % cell), offset_y = static_cast<int>(fast.Next() % cell);
   std::size_t table_index = fast.Next() % kNormalTableSize;
   const double step = options_.disparity_step_px;
+  const double inverse_step = step > 0.0 ? 1.0 / step : 0.0;
   const double units = depth->units_m();
+  const double inverse_units = 1.0 / units;
   const auto dropout_threshold = static_cast<std::uint64_t>(options_.random_dropout_probability * 18446744073709551615.0);
   int valid = 0;
   for (int v = 0; v < height; ++v) {
@@ -336,11 +339,14 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
       if (z == 0.0f || invalid[i]) continue;
       if (fast.Next() < dropout_threshold) continue;
       double disparity = fb / z + cells_row[(u + offset_x) / cell] + sigma_white * normals[table_index];
-      if (step > 0.0) disparity = std::round(disparity / step) * step;
+      if (disparity <= 0.0) continue;
+      // Rounding of positive values as truncation of x + 0.5, inlined: std::round and
+      // std::lround are library calls and took 15% of a frame (perf, bench/depth_benchmark).
+      if (step > 0.0) disparity = static_cast<double>(static_cast<std::int64_t>(disparity * inverse_step + 0.5)) * step;
       if (disparity <= 0.0) continue;
       const double z_noisy = fb / disparity;
       if (z_noisy < options_.min_range_m || z_noisy > options_.max_range_m) continue;
-      out[i] = static_cast<std::uint16_t>(std::lround(z_noisy / units));
+      out[i] = static_cast<std::uint16_t>(z_noisy * inverse_units + 0.5);
       ++valid;
     }
   }

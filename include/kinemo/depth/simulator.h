@@ -149,6 +149,7 @@ class DepthCameraSimulator {
   std::vector<float> background_;      // wall and floor depth per pixel
   std::vector<float> clean_;
   std::vector<float> noise_cells_;
+  std::vector<std::uint8_t> invalid_;  // per pixel: no measurement (shadow, dropout); reused per frame
   std::mt19937_64 rng_;
 };
 
