@@ -340,8 +340,11 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
   md += "- Each recording is written as a recording folder, read back and lifted exactly as `kinemo lift` does; "
         "the fit is `fit::FitMotion` with default options (online mode) except bone lengths from joints with "
-        "lifted confidence >= 0.3 (as `kinemo fit RECORDING_DIR`), once without and once with E_d "
-        "(`DepthImageObservation` on the recording's depth images, `depth_surface_offset_m` = 0.05).\n";
+        "lifted confidence >= 0.3 and bones never confidently seen bridged instead of refusing the recording "
+        "(`LiftedFitOptions`, as `kinemo fit RECORDING_DIR`; joints never lifted in a recording are dropped from "
+        "its fit), once without and once with E_d (`DepthImageObservation` on the recording's depth images, "
+        "`depth_surface_offset_m` = 0.05). Occluded keypoints (detector confidence < 0.4) are lifted at their "
+        "skeleton neighbours' depth (docs/DEPTH.md, Lifting step 7).\n";
   md += "- Metric: mean per-joint position error (MPJPE) over the 16 core joints vs the motion's joint centres, "
         "in the motion's world frame, over the joints the method produced; the percentage in brackets is the "
         "share of ground-truth joints produced (lifting leaves joints without valid depth missing; the fit "
