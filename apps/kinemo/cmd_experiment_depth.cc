@@ -15,6 +15,7 @@ struct ExperimentDepthArgs {
   int subjects = depth::DepthExperimentOptions{}.subjects;
   int max_frames = depth::DepthExperimentOptions{}.max_frames;
   bool no_fit = false;
+  bool online_fit = false;
   bool quick = false;
 };
 
@@ -25,10 +26,12 @@ int RunExperimentDepth(const ExperimentDepthArgs& args) {
   options.subjects = args.subjects;
   options.max_frames = args.max_frames;
   options.fit = !args.no_fit;
+  options.batch_fit = !args.online_fit;
   std::string command = fmt::format("kinemo experiment depth --data {} --out {}", args.data, args.out);
   if (args.subjects != depth::DepthExperimentOptions{}.subjects) command += fmt::format(" --subjects {}", args.subjects);
   if (args.max_frames != depth::DepthExperimentOptions{}.max_frames) command += fmt::format(" --frames {}", args.max_frames);
   if (args.no_fit) command += " --no-fit";
+  if (args.online_fit) command += " --online-fit";
   if (args.quick) {
     // A smoke run: two movements, two subjects, the target band's corners.
     options.movements = {"m01", "m07"};
@@ -61,6 +64,7 @@ const CommandRegistration kRegistration("experiment", 50, [](CLI::App& app) -> C
   cmd->add_option("--frames", args->max_frames, "frames per recording (0 = all)")->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_flag("--no-fit", args->no_fit, "lifting only (much faster)");
+  cmd->add_flag("--online-fit", args->online_fit, "fit frame by frame instead of the whole-recording batch solve");
   cmd->add_flag("--quick", args->quick, "a small smoke run (2 movements x 2 subjects x 4 set-ups)");
   return [args] { return RunExperimentDepth(*args); };
 });

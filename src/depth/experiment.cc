@@ -186,7 +186,9 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
       if (options.fit) {
         t0 = std::chrono::steady_clock::now();
         try {
-          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions({}));
+          fit::FitOptions no_depth;
+          no_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
+          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(no_depth));
           DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
@@ -199,6 +201,7 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         try {
           fit::FitOptions with_depth;
           with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
+          with_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
           fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(with_depth), &observations.pointers);
           DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted_depth.Add(truth, &fitted.fitted);
@@ -338,9 +341,11 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "occluded joints get 0.35x confidence and 2.5x noise, 2% missed. These recordings were **not rendered "
         "by other tools**, as the issue's target protocol asks; the lifter was designed knowing this simulator, "
         "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
+  md += fmt::format("- Fit mode: {}.\n", options.batch_fit ? "batch (the whole-recording solve, `--mode batch`)"
+                                                             : "online (frame by frame)");
   md += "- Each recording is written as a recording folder, read back and lifted exactly as `kinemo lift` does; "
-        "the fit is `fit::FitMotion` with default options (online mode) except bone lengths from joints with "
-        "lifted confidence >= 0.3 and bones never confidently seen bridged instead of refusing the recording "
+        "the fit is `fit::FitMotion` with default options except the mode and bone lengths from joints with "
+        "lifted confidence >= 0.3, bones never confidently seen bridged instead of refusing the recording "
         "(`LiftedFitOptions`, as `kinemo fit RECORDING_DIR`; joints never lifted in a recording are dropped from "
         "its fit), once without and once with E_d (`DepthImageObservation` on the recording's depth images, "
         "`depth_surface_offset_m` = 0.05). Occluded keypoints (detector confidence < 0.4) are lifted at their "

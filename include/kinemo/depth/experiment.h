@@ -35,6 +35,10 @@ struct DepthExperimentOptions {
   double sweep_angle_distance_m = 3.0;
   // Run the fits (lifting alone is much faster).
   bool fit = true;
+  // A recording folder is fitted offline, so the whole-recording batch solve applies
+  // (`kinemo fit RECORDING_DIR OUT --mode batch`); false = the online (frame by frame) fit.
+  // On the band (1 subject, 45 frames) batch fitted 42 mm against online 49 mm.
+  bool batch_fit = true;
   std::uint64_t seed = 1;
 };
 

@@ -14,7 +14,10 @@
 //  5. the cluster's median depth is back-projected with the intrinsics and pushed along
 //     the viewing ray by the joint's surface-to-centre offset (the depth sees the skin,
 //     the skeleton's joints are inside the limb);
-//  6. confidence = detector confidence x depth support.
+//  6. confidence = detector confidence x depth support;
+//  7. keypoints the detector marks as occluded (low confidence) show the occluder at their
+//     pixel: their depth comes from their lifted skeleton neighbours instead, at a low
+//     confidence (LiftOptions::estimate_occluded_depth).
 // Joints with no usable depth stay missing; the fitter bridges them.
 #pragma once
 
