@@ -112,6 +112,7 @@ LiftOptions NaiveLiftOptions() {
   o.min_valid_samples = 1;
   o.max_fill_radius_scale = 1.0;
   o.compensate_surface_offset = false;
+  o.occluded_below_confidence = 0.0;
   return o;
 }
 
@@ -186,8 +187,9 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         t0 = std::chrono::steady_clock::now();
         try {
           fit::FitOptions no_depth;
-          no_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
-          const fit::FitResult fitted = fit::FitMotion(lifted, no_depth);
+          no_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
+          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(no_depth));
+          DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
           acc.fitted.Add(truth, nullptr);
@@ -199,8 +201,9 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         try {
           fit::FitOptions with_depth;
           with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
-          with_depth.model.min_confidence = RecordingFitOptions{}.bone_length_min_confidence;
-          const fit::FitResult fitted = fit::FitMotion(lifted, with_depth, &observations.pointers);
+          with_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
+          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(with_depth), &observations.pointers);
+          DropUnobservedJoints(lifted, &fitted.fitted);
           acc.fitted_depth.Add(truth, &fitted.fitted);
         } catch (const Error& e) {
           acc.fitted_depth.Add(truth, nullptr);
@@ -338,10 +341,15 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "occluded joints get 0.35x confidence and 2.5x noise, 2% missed. These recordings were **not rendered "
         "by other tools**, as the issue's target protocol asks; the lifter was designed knowing this simulator, "
         "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
+  md += fmt::format("- Fit mode: {}.\n", options.batch_fit ? "batch (the whole-recording solve, `--mode batch`)"
+                                                             : "online (frame by frame)");
   md += "- Each recording is written as a recording folder, read back and lifted exactly as `kinemo lift` does; "
-        "the fit is `fit::FitMotion` with default options (online mode) except bone lengths from joints with "
-        "lifted confidence >= 0.3 (as `kinemo fit RECORDING_DIR`), once without and once with E_d "
-        "(`DepthImageObservation` on the recording's depth images, `depth_surface_offset_m` = 0.05).\n";
+        "the fit is `fit::FitMotion` with default options except the mode and bone lengths from joints with "
+        "lifted confidence >= 0.3, bones never confidently seen bridged instead of refusing the recording "
+        "(`LiftedFitOptions`, as `kinemo fit RECORDING_DIR`; joints never lifted in a recording are dropped from "
+        "its fit), once without and once with E_d (`DepthImageObservation` on the recording's depth images, "
+        "`depth_surface_offset_m` = 0.05). Occluded keypoints (detector confidence < 0.4) are lifted at their "
+        "skeleton neighbours' depth (docs/DEPTH.md, Lifting step 7).\n";
   md += "- Metric: mean per-joint position error (MPJPE) over the 16 core joints vs the motion's joint centres, "
         "in the motion's world frame, over the joints the method produced; the percentage in brackets is the "
         "share of ground-truth joints produced (lifting leaves joints without valid depth missing; the fit "
