@@ -178,6 +178,9 @@ struct FailureAnalysis {
 // A body part is "off" when its joints are this far from the reference on average: more
 // than twice the 2 cm noise per axis, far less than a flipped limb (a forearm is ~25 cm).
 constexpr double kPartOffM = 0.08;
+// Failure rows listed per strategy in the cold-start section: enough to see the typical
+// cases; the counts by kind cover all of them.
+constexpr int kFailureRowsListed = 5;
 // The root is "turned" when its rotation differs from the reference by more than this.
 constexpr double kTurnedDeg = 45;
 // An input joint is an outlier (for the failure table) this far from the truth: above the
@@ -319,7 +322,8 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
         "(us) | failures (b) at yaw (deg) | failures (b) by kind |\n"
         "|---|---|---|---|---|---|---|---|---|\n";
   std::ostringstream details;
-  details << "Failures (b) of each strategy but zero_pose: recording index, yaw, frame, "
+  details << "Failures (b): the first " << kFailureRowsListed
+          << " of each strategy but zero_pose (the counts by kind are in the table above): recording index, yaw, frame, "
              "single-frame energy of the cold-start fit over that of the reference minimum (< 1: "
              "the energy prefers the wrong pose, no global search can fix it), root rotation "
              "difference to the reference (deg), mean joint distance to the reference (mm), the "
@@ -330,10 +334,26 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
           << "| strategy | recording | yaw | frame | energy ratio | root turned (deg) | distance "
              "(mm) | L/R-swapped distance (mm) | parts off (cm) | error to truth (mm) | input missing / outliers | kind |\n"
              "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (auto strategy : {fit::ColdStartStrategy::kZeroPose, fit::ColdStartStrategy::kYawStarts,
-                        fit::ColdStartStrategy::kTorsoAlignment,
-                        fit::ColdStartStrategy::kTorsoLimbs,
-                        fit::ColdStartStrategy::kPsoRootRotation, fit::ColdStartStrategy::kLmPso}) {
+  // Every strategy with the default options, and torso_limbs (the default) with the
+  // bone-length check of the cold start on (FitOptions::cold_start_bone_check_m), to show
+  // what the check does. kBoneCheckM: the value argued in fitter.h from the corruption's
+  // documented noise and stretch, not tuned here.
+  struct Variant {
+    fit::ColdStartStrategy strategy;
+    bool bone_check;
+  };
+  const Variant variants[] = {
+      {fit::ColdStartStrategy::kZeroPose, false},       {fit::ColdStartStrategy::kYawStarts, false},
+      {fit::ColdStartStrategy::kTorsoAlignment, false}, {fit::ColdStartStrategy::kTorsoLimbs, false},
+      {fit::ColdStartStrategy::kTorsoLimbs, true},      {fit::ColdStartStrategy::kPsoRootRotation, false},
+      {fit::ColdStartStrategy::kLmPso, false}};
+  constexpr double kBoneCheckM = 0.15;
+  for (const Variant& variant : variants) {
+    const fit::ColdStartStrategy strategy = variant.strategy;
+    const std::string name =
+        std::string(fit::ToString(strategy)) +
+        (variant.bone_check ? fmt::format(" (bone check {} m)", kBoneCheckM) : "");
+    int listed = 0;  // failure rows listed for this variant
     int success = 0, basin_success = 0, lower_energy = 0, total = 0;
     std::vector<double> errors, times;
     std::map<int, int> basin_failures;
@@ -343,6 +363,7 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
     for (const auto& model : models) {
       fit::FitOptions o;
       o.cold_start = strategy;
+      if (variant.bone_check) o.cold_start_bone_check_m = kBoneCheckM;
       fitters.emplace_back(model, o);
       mirrors.push_back(fit::MirroredJoints(model->layout()));
     }
@@ -375,8 +396,10 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
                                                fitter.pose(), positions, energy);
       ++kinds[a.kind];
       if (energy < c.reference_energy) ++lower_energy;
-      if (strategy != fit::ColdStartStrategy::kZeroPose)
-        details << "| " << fit::ToString(strategy) << " | " << a.details << " |\n";
+      if (strategy != fit::ColdStartStrategy::kZeroPose && listed < kFailureRowsListed) {
+        details << "| " << name << " | " << a.details << " |\n";
+        ++listed;
+      }
     }
     std::sort(errors.begin(), errors.end());
     std::sort(times.begin(), times.end());
@@ -387,7 +410,7 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
       by_kind += fmt::format("{}{} (x{})", by_kind.empty() ? "" : ", ", kind, count);
     const int optimiser_success = basin_success + lower_energy;
     md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {:.0f} | {} | {} |\n",
-                      fit::ToString(strategy), 100.0 * success / total, success, total,
+                      name, 100.0 * success / total, success, total,
                       100.0 * basin_success / total, basin_success, total,
                       100.0 * optimiser_success / total, optimiser_success, total,
                       errors[errors.size() / 2] * 1e3, times[times.size() / 2] * 1e6,

@@ -219,6 +219,9 @@ bool FitOptions::IsValid(std::string* error) const {
                             min_visible_joints));
   if (!positive(tracking_loss_rms_m))
     return fail(fmt::format("tracking_loss_rms_m must be > 0, got {}", tracking_loss_rms_m));
+  if (!non_negative(cold_start_bone_check_m))
+    return fail(fmt::format("cold_start_bone_check_m must be >= 0, got {}",
+                            cold_start_bone_check_m));
   if (yaw_starts < 1 || yaw_starts > 360)
     return fail(fmt::format("yaw_starts must be in [1, 360], got {}", yaw_starts));
   if (pso_swarm_size < 2 || pso_generations < 1 || lm_pso_rounds < 1)
@@ -279,6 +282,11 @@ struct FrameFitter::Impl {
   std::vector<Limb> limbs;
   Pose limb_candidates[3];
   FkResult limb_fk;
+  // Cold-start bone-length check: the observation's confidences with rejected joints at
+  // 0, and per joint its count of contradicted / consistent bones (sized once).
+  Eigen::VectorXd checked_confidence;
+  std::vector<int> bad_bones, good_bones;
+  std::vector<char> rejected;
 
   Impl(std::shared_ptr<const KinematicModel> m, FitOptions o)
       : model(std::move(m)), options(std::move(o)) {
@@ -312,6 +320,10 @@ struct FrameFitter::Impl {
     llt.compute(Eigen::MatrixXd::Identity(n, n));
     columns.resize(n);
     residual_norms.resize(joints);
+    checked_confidence.setZero(joints);
+    bad_bones.resize(joints);
+    good_bones.resize(joints);
+    rejected.resize(joints);
   }
 
   bool Visible(const FrameObservation& obs, int j) const {
@@ -768,9 +780,10 @@ struct FrameFitter::Impl {
     // Candidates 0, 1 become LM results; `best` is the third.
     double candidate_cost[2] = {std::numeric_limits<double>::infinity(),
                                 std::numeric_limits<double>::infinity()};
+    FrameFitSummary candidate_summary[2];
     for (int c = 0; c < 2; ++c) {
       if (!changed[c]) continue;
-      FrameFitSummary run;
+      FrameFitSummary& run = candidate_summary[c];
       Solve(limb_candidates[c], obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
       s->iterations += run.iterations;
       limb_candidates[c] = pose;
@@ -805,9 +818,11 @@ struct FrameFitter::Impl {
       Solve(combined, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
       s->iterations += run.iterations;
     } else if (base >= 0) {
+      // One candidate as it is: its own summary (a default one would say "not run", and
+      // FitNext would not count the frame as fitted).
       pose = combined;
       ForwardKinematics(*model, pose, &fk[current]);
-      run.final_cost = base_cost;
+      run = candidate_summary[base];
     } else {
       return;
     }
@@ -944,7 +959,77 @@ struct FrameFitter::Impl {
     }
   }
 
+  // Finds observed joints whose bones (to observed parent or children) contradict the
+  // model's lengths by more than options.cold_start_bone_check_m: repeatedly the joint with
+  // the most contradicted bones (ties: fewer consistent ones) until no contradicted bone
+  // is left. A displaced knee contradicts both its bones and goes first, so its ankle
+  // (whose only bone is then gone) stays; a displaced ankle contradicts its one bone while
+  // its knee keeps a consistent thigh, so the ankle goes. Of those, end joints are
+  // rejected (see below). Writes the confidences of the
+  // checked observation into checked_confidence and returns the number rejected (0: use
+  // `obs` as it is; also when fewer than min_visible_joints would remain).
+  int RejectByBoneLengths(const FrameObservation& obs) {
+    if (!(options.cold_start_bone_check_m > 0)) return 0;
+    const int joints = model->num_joints();
+    std::fill(rejected.begin(), rejected.end(), 0);
+    int count = 0, visible = 0;
+    for (int j = 0; j < joints; ++j) visible += Visible(obs, j) ? 1 : 0;
+    for (;;) {
+      std::fill(bad_bones.begin(), bad_bones.end(), 0);
+      std::fill(good_bones.begin(), good_bones.end(), 0);
+      for (int j = 0; j < joints; ++j) {
+        const int p = model->joint(j).parent;
+        if (p < 0 || rejected[j] || rejected[p] || !Visible(obs, j) || !Visible(obs, p)) continue;
+        const double length = (obs.positions->col(j) - obs.positions->col(p)).norm();
+        const bool bad =
+            std::abs(length - model->joint(j).offset.norm()) > options.cold_start_bone_check_m;
+        (bad ? bad_bones : good_bones)[j]++;
+        (bad ? bad_bones : good_bones)[p]++;
+      }
+      int worst = -1;
+      for (int j = 0; j < joints; ++j) {
+        if (bad_bones[j] == 0) continue;
+        if (worst < 0 || bad_bones[j] > bad_bones[worst] ||
+            (bad_bones[j] == bad_bones[worst] && good_bones[j] < good_bones[worst]))
+          worst = j;
+      }
+      if (worst < 0) break;
+      rejected[worst] = 1;
+    }
+    // Only end joints (wrists, ankles, head) are left out. Leaving out a middle joint
+    // (elbow, knee) also removes the only evidence of the limb's swivel, and the final LM
+    // then settled in a different minimum than the one next to the truth (criterion (b) of
+    // `kinemo experiment fit` fell from 98.4% to 95.9% when middle joints were rejected
+    // too, docs/results/fit.md section 3); the limb restarts already handle a bad middle
+    // joint by trying the limb without it.
+    for (int j = 0; j < joints; ++j) {
+      if (rejected[j] && !model->layout().children(j).empty()) rejected[j] = 0;
+      count += rejected[j];
+    }
+    if (count == 0 || visible - count < options.min_visible_joints) return 0;
+    for (int j = 0; j < joints; ++j)
+      checked_confidence[j] = rejected[j] ? 0.0 : (obs.confidences ? (*obs.confidences)[j] : 1.0);
+    return count;
+  }
+
+  // The global stage on the bone-checked observation, then LM on the full one from its
+  // result (the energy minimised is still the full energy; the check only picks the basin).
   void ColdStart(const FrameObservation& obs, FrameFitSummary* s) {
+    if (RejectByBoneLengths(obs) == 0) return ColdStartOn(obs, s);
+    FrameObservation checked = obs;
+    checked.confidences = &checked_confidence;
+    ColdStartOn(checked, s);
+    const int iterations = s->iterations;
+    scratch = pose;
+    FrameFitSummary run;
+    Solve(scratch, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
+    Residuals(fk[current], obs, &run);
+    *s = run;
+    s->iterations += iterations;
+    s->cold_start = true;
+  }
+
+  void ColdStartOn(const FrameObservation& obs, FrameFitSummary* s) {
     Pose best = pose;
     FrameFitSummary best_summary;
     bool have_best = false;

@@ -171,6 +171,79 @@ TEST(FrameFitter, OutlierJointsAreDownWeightedByTheRobustLoss) {
   EXPECT_LT(Mpjpe(robust_p, clean), 0.5 * Mpjpe(plain_p, clean));
 }
 
+// The cold start's bone-length check (FitOptions::cold_start_bone_check_m, off by default)
+// must not fire on inlier data: under the documented noise (2 cm per axis) no bone
+// contradicts the model by 15 cm, so the cold start is the same with and without it.
+TEST(FrameFitter, BoneCheckLeavesInlierFramesAlone) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(41);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  for (int trial = 0; trial < 12; ++trial) {
+    const Pose truth = testing::PlausiblePose(*model, 0.6, trial * 30 * kDeg, &rng);
+    Eigen::Matrix3Xd observed = testing::Positions(*model, truth);
+    for (int j = 0; j < observed.cols(); ++j)
+      for (int k = 0; k < 3; ++k) observed(k, j) += noise(rng);
+    FitOptions on;
+    on.cold_start_bone_check_m = 0.15;
+    FrameFitter with(model, on), without(model, FitOptions{});
+    with.ColdStart({&observed, nullptr, nullptr});
+    without.ColdStart({&observed, nullptr, nullptr});
+    EXPECT_EQ(testing::Positions(*model, with.pose()), testing::Positions(*model, without.pose()))
+        << "trial " << trial;
+  }
+}
+
+// An end joint (wrist, ankle) displaced 45 cm, mostly along its bone (the outliers of the
+// documented corruption are 20-50 cm): the limb must stay on the other observations, not
+// bend towards the outlier, with the bone check on (the global stage then ignores the
+// joint). Without it all 32 cases are reached too (when this was written): this guards the
+// check's mechanics (rejection, final LM on all joints), not a gain over the default.
+TEST(FrameFitter, BoneCheckKeepsTheColdStartOffAFarOutlier) {
+  auto model = testing::AdultCoreModel();
+  const SkeletonLayout& layout = model->layout();
+  std::vector<int> ends;  // joints without children below a hinge: wrists, ankles
+  for (int j = 0; j < model->num_joints(); ++j) {
+    const int p = model->joint(j).parent;
+    if (p >= 0 && layout.children(j).empty() && model->joint(p).kind == JointDofKind::kHinge)
+      ends.push_back(j);
+  }
+  ASSERT_EQ(ends.size(), 4u);
+  std::mt19937_64 rng(43);
+  int reached_with = 0, reached_without = 0, trials = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    const Pose truth = testing::PlausiblePose(*model, 0.6, trial * 45 * kDeg, &rng);
+    const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+    for (int end : ends) {
+      Eigen::Matrix3Xd observed = clean;
+      const int p = model->joint(end).parent;
+      const Eigen::Vector3d along = (clean.col(end) - clean.col(p)).normalized();
+      const Eigen::Vector3d side = along.unitOrthogonal();
+      observed.col(end) += 0.45 * (0.9 * along + 0.436 * side).normalized();
+      FitOptions on;
+      on.cold_start_bone_check_m = 0.15;
+      int* counters[2] = {&reached_with, &reached_without};
+      const FitOptions options[2] = {on, FitOptions{}};
+      for (int v = 0; v < 2; ++v) {
+        FrameFitter fitter(model, options[v]);
+        const auto& s = fitter.ColdStart({&observed, nullptr, nullptr});
+        ASSERT_TRUE(s.fitted()) << "variant " << v << ": " << s.message;
+        const Eigen::Matrix3Xd fitted = testing::Positions(*model, fitter.pose());
+        double worst = 0.0;
+        for (int j = 0; j < model->num_joints(); ++j)
+          if (j != end) worst = std::max(worst, (fitted.col(j) - clean.col(j)).norm());
+        // Exact inliers: the right minimum fits them to within the outlier's residual pull
+        // (Cauchy, 7 cm scale) - a few cm at most.
+        if (worst < 0.03) ++*counters[v];
+      }
+      ++trials;
+    }
+  }
+  std::printf("outlier end joint: reached with bone check %d, without %d, of %d\n",
+              reached_with, reached_without, trials);
+  EXPECT_EQ(reached_with, trials);
+  EXPECT_GE(reached_with, reached_without);
+}
+
 TEST(FrameFitter, OnlineTrackingIsWarmStartedAndSmooth) {
   auto model = testing::AdultCoreModel();
   std::mt19937_64 rng(15);
@@ -283,6 +356,10 @@ TEST(FitOptions, InvalidOptionsAreRejectedWithTheFieldName) {
   o = FitOptions{};
   o.max_iterations = 0;
   EXPECT_FALSE(o.IsValid(&error));
+  o = FitOptions{};
+  o.cold_start_bone_check_m = -0.1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("cold_start_bone_check_m"));
   o = FitOptions{};
   o.depth_weight = std::nan("");
   EXPECT_FALSE(o.IsValid(&error));

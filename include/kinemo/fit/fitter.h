@@ -159,6 +159,21 @@ struct FitOptions {
   ColdStartStrategy cold_start = ColdStartStrategy::kTorsoLimbs;
   // Root-yaw starts for kYawStarts (and the kTorsoAlignment fallback): 8 = every 45 deg.
   int yaw_starts = 8;
+  // Cold start only (all strategies), off by default: an observed end joint (wrist,
+  // ankle, head) whose bone to its observed parent contradicts the model's length by more
+  // than this, while that parent's other bones do not, is left out of the global stage,
+  // whose result is then polished by LM on all joints (the energy minimised stays the full
+  // one; the check only picks the basin). Meant for a far-off outlier that the single-frame
+  // energy prefers to follow. A sensible value is 0.15 m: under the documented corruption
+  // (fit::CorruptionOptions: bone stretch sigma 5%, noise 2 cm per axis) the length of a
+  // 0.45 m thigh varies with sigma ~ sqrt(2.25^2 + 2.8^2) = 3.6 cm, so 0.15 m is ~4 sigma
+  // (noise alone almost never trips it) while outliers moved 20-50 cm along the bone do.
+  // Measured in docs/results/fit.md section 3 ("torso_limbs (bone check 0.15 m)"): it
+  // LOWERS the right-basin rate (98.4% -> 96.2%), because a bone between a middle and an end
+  // joint that contradicts its length does not say which of the two moved; when the middle
+  // joint (elbow, knee) is the outlier and its other bone happens to stay consistent, the
+  // good end joint is dropped and the limb follows the outlier. Hence 0 (off).
+  double cold_start_bone_check_m = 0.0;
   // PSO budget of kLmPso / kPsoRootRotation per round (optim::PsoOptions for the rest:
   // Clerc-Kennedy constriction coefficients, seed fixed so runs are reproducible).
   int pso_swarm_size = 30;
