@@ -1,6 +1,7 @@
 #include "kinemo/stream/session.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -44,7 +45,9 @@ struct HistoryFrame {
   double time_s = 0.0;
   Eigen::Matrix3Xd joints;       // the joints scored (SessionOptions::score_fitted_joints), output layout; NaN = missing
   Eigen::VectorXd confidences;   // output layout; 0 = missing
-  double main_deg = kNaN;        // unfiltered main angle, oriented to rise; NaN = untracked
+  // Unfiltered main angle of each side (Session::Impl::sides), oriented to rise; NaN =
+  // untracked or no such side.
+  std::array<double, 2> main_deg{kNaN, kNaN};
 };
 
 // Where the main angle is in the movement (segmentation state machine, see session.h).
@@ -124,12 +127,15 @@ struct Session::Impl {
   void UpdateProgress();
   // Segmentation on the main angle (filtered and raw, oriented to rise) of the frame just
   // added to the history.
-  void Segment(double filtered_deg, double raw_deg, std::vector<Event>* events);
-  void StartRepetition(std::vector<Event>* events);
+  // (one value per side; sides beyond num_sides are ignored).
+  void Segment(const std::array<double, 2>& filtered_deg, const std::array<double, 2>& raw_deg,
+               std::vector<Event>* events);
+  void StartRepetition(int side, std::vector<Event>* events);
   // Scores the frames from the repetition's lead-in up to `end_frame` (inclusive); the
   // movement itself (without lead-in and lead-out) ended at `stop_s`.
   void CloseRepetition(int end_frame, double stop_s, std::vector<Event>* events);
-  double Level(double share) const { return rest_deg + share * main_range_deg; }
+  double Level(double share) const { return Level(active_side, share); }
+  double Level(int side, double share) const { return sides[side].rest_deg + share * main_range_deg; }
   void TrimHistory(double now_s);
 
   std::shared_ptr<const eval::MotionTemplate> tmpl;
@@ -171,12 +177,25 @@ struct Session::Impl {
   // movement, then the state of the current movement.
   int main_angle = 0;
   bool main_rises = true;       // false: the movement lowers the angle (it is negated)
+  // The sides followed: the main angle, and for a one-sided movement
+  // (ActionSpec::mirror_to_active_side) also its mirrored counterpart (eval's
+  // MirrorAngleName), since the performer may use either side; each repetition belongs to
+  // the side that starts it, and the other side waits until it has ended. The template's
+  // main-angle statistics (range, lead-in/out) serve both sides, as eval mirrors a
+  // left-side recording onto the template's side before comparing.
+  struct Side {
+    int angle = 0;
+    double sign = 1.0;  // orients the angle to rise (main_rises and the mirror's sign)
+    double rest_deg = std::numeric_limits<double>::infinity();
+  };
+  std::array<Side, 2> sides;
+  int num_sides = 1;
+  int active_side = 0;  // the side of the current repetition (when phase != kIdle)
   double main_range_deg = 0.0;  // range of motion of correct executions
   double lead_in_s = 0.0, lead_out_s = 0.0;
   double typical_s = 0.0;       // the template's typical duration
   double movement_s = 0.0;      // the part of it between lead-in and lead-out
   Phase phase = Phase::kIdle;
-  double rest_deg = std::numeric_limits<double>::infinity();
   int start_frame = 0;
   double start_time_s = 0.0;
   double stop_time_s = 0.0;
@@ -302,6 +321,18 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   const double template_frame_s = typical / m / rate_hz;
   lead_in_s = lead_in * template_frame_s;
   lead_out_s = lead_out * template_frame_s;
+  sides[0].angle = main_angle;
+  sides[0].sign = sign;
+  if (tmpl->spec.mirror_to_active_side) {
+    double mirror_sign = 1.0;
+    const std::string mirrored = eval::MirrorAngleName(angle_names[main_angle], &mirror_sign);
+    const auto it = std::find(angle_names.begin(), angle_names.end(), mirrored);
+    if (it != angle_names.end() && it - angle_names.begin() != main_angle) {
+      sides[1].angle = static_cast<int>(it - angle_names.begin());
+      sides[1].sign = sign * mirror_sign;
+      num_sides = 2;
+    }
+  }
   movement_s = std::max(grid_dt_s, typical_s - lead_in_s - lead_out_s);
 }
 
@@ -466,8 +497,9 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
 
   Eigen::VectorXd degrees;
   result.tracked = enough && ComputeAngles(scored_joints, confidences, &degrees);
-  const double sign = main_rises ? 1.0 : -1.0;
-  const double raw_main_deg = result.tracked ? sign * degrees[main_angle] : kNaN;
+  std::array<double, 2> raw_main_deg{kNaN, kNaN};
+  if (result.tracked)
+    for (int s = 0; s < num_sides; ++s) raw_main_deg[s] = sides[s].sign * degrees[sides[s].angle];
   if (options.score_fitted_joints) {
     history.push_back({frames, input.time_s, std::move(scored_joints), std::move(confidences),
                        raw_main_deg});
@@ -485,7 +517,9 @@ FrameResult Session::Impl::Push(const FrameInput& input) {
       result.events.push_back({EventType::kTrackingRecovered, frames, input.time_s, std::nullopt});
     }
     FeedGrid(input.time_s, degrees);
-    Segment(sign * degrees[main_angle], raw_main_deg, &result.events);
+    std::array<double, 2> filtered_main_deg{kNaN, kNaN};
+    for (int s = 0; s < num_sides; ++s) filtered_main_deg[s] = sides[s].sign * degrees[sides[s].angle];
+    Segment(filtered_main_deg, raw_main_deg, &result.events);
   } else {
     result.angles_deg.assign(angle_names.size(), kNaN);
     if (++untracked_run == options.lost_after_frames) {
@@ -556,16 +590,30 @@ void Session::Impl::UpdateProgress() {
   progress = static_cast<double>(best) / (tmpl->num_frames() - 1);
 }
 
-void Session::Impl::Segment(double filtered_deg, double raw_deg, std::vector<Event>* events) {
+void Session::Impl::Segment(const std::array<double, 2>& filtered_sides,
+                            const std::array<double, 2>& raw_sides, std::vector<Event>* events) {
   // Decisions on the filtered angle (one noisy frame does not start or end a movement),
   // boundaries on the raw one (the filter lags; the segment must start where the
   // movement does, as a recorded repetition does).
   const HistoryFrame& now = history.back();
+  if (phase == Phase::kIdle) {
+    // Every side follows its rest; the side furthest past its start level (if any) starts
+    // the repetition, decided on this frame alone (no look-ahead).
+    int starting = -1;
+    double furthest = 0.0;
+    for (int s = 0; s < num_sides; ++s) {
+      sides[s].rest_deg = std::min(sides[s].rest_deg, filtered_sides[s]);
+      const double past = filtered_sides[s] - Level(s, options.enter_share);
+      if (past > furthest) furthest = past, starting = s;
+    }
+    if (starting >= 0) StartRepetition(starting, events);
+    return;
+  }
+  const double filtered_deg = filtered_sides[active_side];
+  const double raw_deg = raw_sides[active_side];
   switch (phase) {
     case Phase::kIdle:
-      rest_deg = std::min(rest_deg, filtered_deg);
-      if (filtered_deg > Level(options.enter_share)) StartRepetition(events);
-      break;
+      break;  // handled above
     case Phase::kMoving:
       if (filtered_deg < Level(options.exit_share)) {
         phase = Phase::kReturning;
@@ -585,21 +633,24 @@ void Session::Impl::Segment(double filtered_deg, double raw_deg, std::vector<Eve
         stop_time_s = now.time_s;
       } else if (filtered_deg > Level(options.enter_share)) {
         // The next repetition began before this one came back to rest: this one ends at
-        // its lowest point in between, and the next starts just after.
+        // its lowest point in between, and the next starts just after (same side).
+        const int side = active_side;
         CloseRepetition(returning_min_frame, returning_min_time_s, events);
-        StartRepetition(events);
+        StartRepetition(side, events);
         return;
       }
       break;
     case Phase::kClosing:
       if (now.time_s >= stop_time_s + lead_out_s) {
         CloseRepetition(now.frame, stop_time_s, events);
-        rest_deg = filtered_deg;  // the rest level of the next repetition starts afresh
+        // The rest levels of the next repetition start afresh.
+        for (int s = 0; s < num_sides; ++s) sides[s].rest_deg = filtered_sides[s];
         return;
       }
       if (filtered_deg > Level(options.enter_share)) {  // started again within the lead-out
+        const int side = active_side;
         CloseRepetition(now.frame - 1, stop_time_s, events);
-        StartRepetition(events);
+        StartRepetition(side, events);
         return;
       }
       break;
@@ -609,20 +660,22 @@ void Session::Impl::Segment(double filtered_deg, double raw_deg, std::vector<Eve
   if (phase != Phase::kIdle &&
       now.time_s - start_time_s > options.max_duration_factor * typical_s) {
     phase = Phase::kIdle;
-    rest_deg = filtered_deg;
+    for (int s = 0; s < num_sides; ++s) sides[s].rest_deg = filtered_sides[s];
   }
 }
 
-void Session::Impl::StartRepetition(std::vector<Event>* events) {
+void Session::Impl::StartRepetition(int side, std::vector<Event>* events) {
   // The movement's start: the last frame before now within rest_share of rest (looking
   // back, never before the previous repetition's last frame).
+  active_side = side;
   const double rest_level = Level(options.rest_share);
   start_frame = history.back().frame;
   start_time_s = history.back().time_s;
   for (auto it = history.rbegin(); it != history.rend() && it->frame > last_segment_end; ++it) {
     start_frame = it->frame;
     start_time_s = it->time_s;
-    if (std::isfinite(it->main_deg) && it->main_deg <= rest_level) break;
+    const double deg = it->main_deg[side];
+    if (std::isfinite(deg) && deg <= rest_level) break;
   }
   phase = Phase::kMoving;
   events->push_back({EventType::kRepetitionStarted, start_frame, start_time_s, std::nullopt});

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,9 +39,12 @@ inline constexpr int kTrainingSubjects = 7;
 
 // A template of `movement` from subjects 1..kTrainingSubjects, correct and incorrect
 // recordings, with the repository's action spec (actions/<spec_file>).
+// `mirror_to_active_side`, when given, overrides the spec file's setting.
 inline eval::MotionTemplate BuildTestTemplate(const std::string& movement,
-                                              const std::string& spec_file) {
-  const eval::ActionSpec spec = eval::LoadActionSpec(SourceDir() / "actions" / spec_file);
+                                              const std::string& spec_file,
+                                              std::optional<bool> mirror_to_active_side = std::nullopt) {
+  eval::ActionSpec spec = eval::LoadActionSpec(SourceDir() / "actions" / spec_file);
+  if (mirror_to_active_side) spec.mirror_to_active_side = *mirror_to_active_side;
   std::vector<std::string> angles;
   for (const auto& a : spec.angles) angles.push_back(a.name);
   std::vector<eval::TrainingRecording> recordings;

@@ -153,6 +153,36 @@ TEST_F(SessionTest, StandingStillOrMovingTheOtherArmIsNotARepetition) {
   EXPECT_TRUE(still.Finish().empty());
 }
 
+// A one-sided movement with ActionSpec::mirror_to_active_side: the session follows the
+// main angle and its mirrored partner, so left-arm repetitions (s10) count as well as
+// right-arm ones (s08), and each is judged as offline eval judges it (which mirrors it).
+TEST_F(SessionTest, MirroredSpecCountsEitherSideAndJudgesLikeOfflineEvaluation) {
+  const auto mirrored = std::make_shared<const eval::MotionTemplate>(
+      BuildTestTemplate("m07", "uiprmd_m07_shoulder_abduction.json", /*mirror_to_active_side=*/true));
+  ASSERT_TRUE(mirrored->spec.mirror_to_active_side);
+  std::vector<Motion> parts = {ReadUiPrmd("m07", 10, 1, true), ReadUiPrmd("m07", 8, 1, true),
+                               ReadUiPrmd("m07", 10, 2, true)};
+  const Motion stream = Concatenate(parts);
+  Session session(mirrored, stream.layout_ptr());
+  Replay(&session, stream);
+  const auto reps = session.Summary().repetitions;
+  ASSERT_EQ(reps.size(), parts.size());
+  int frame = 0;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    const int begin = frame, end = frame + parts[i].num_frames() - 1;
+    frame = end + 1;
+    const int overlap = std::min(end, reps[i].end_frame) - std::max(begin, reps[i].start_frame) + 1;
+    EXPECT_GT(overlap, 0.8 * (reps[i].end_frame - reps[i].start_frame + 1)) << "repetition " << i + 1;
+    const eval::Evaluation offline = eval::Evaluate(*mirrored, parts[i]);
+    EXPECT_EQ(reps[i].verdict == Verdict::kStandard, offline.standard)
+        << "repetition " << i + 1 << ": live score " << reps[i].score << ", offline " << offline.score;
+  }
+  // Without mirroring the left-arm repetitions are not counted (the test above).
+  Session one_sided(shoulder_, stream.layout_ptr());
+  Replay(&one_sided, stream);
+  EXPECT_EQ(one_sided.Summary().repetitions.size(), 1u);
+}
+
 // The duration limits of a repetition (SessionOptions::min_duration_fraction and
 // max_duration_factor) on a real correct execution: played four times too fast it is a
 // twitch; with the arm held at the top for ten seconds it is not a repetition either; at

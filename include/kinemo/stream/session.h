@@ -17,7 +17,11 @@
 // tolerance band, e.g. right shoulder abduction for UI-PRMD m07), with the hysteresis of
 // eval::SegmentRepetitions' cycles method; each segment is then scored by eval::Evaluate
 // exactly as `kinemo eval` scores a recording (same joints, filter, DTW and threshold), so
-// a live verdict is the offline verdict of the same frames.
+// a live verdict is the offline verdict of the same frames. For a one-sided movement
+// (ActionSpec::mirror_to_active_side) the main angle's mirrored partner is followed too
+// and each repetition belongs to the side that first passes `enter_share` (decided on that
+// frame; the other side waits until the repetition has ended); eval::Evaluate mirrors a
+// left-side segment as it mirrors a recording.
 //
 // Latency: results are causal. A repetition is reported started when its main angle has
 // risen past `enter_share` of the template's range (its start frame, found by looking
