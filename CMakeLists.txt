@@ -17,10 +17,21 @@ option(KINEMO_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer
 option(KINEMO_WITH_OPENNI2 "OpenNI2 live capture (when libopenni2-dev is found)" ON)
 option(KINEMO_WITH_OPENCV "OpenCV image I/O for the depth module" ON)
 option(KINEMO_WITH_SERVER "HTTP server (cpp-httplib)" ON)
+option(KINEMO_USE_LLD "Link with lld when the compiler accepts -fuse-ld=lld" ON)
 
 find_program(KINEMO_CCACHE ccache)
 if(KINEMO_CCACHE)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${KINEMO_CCACHE})
+endif()
+
+# lld links the ~40 executables (tests, benchmarks, CLI, fuzzers) much faster than GNU ld,
+# most of all the sanitizer build's large binaries; GNU ld stays the fallback.
+if(KINEMO_USE_LLD)
+  include(CheckLinkerFlag)
+  check_linker_flag(CXX "-fuse-ld=lld" KINEMO_HAVE_LLD)
+  if(KINEMO_HAVE_LLD)
+    add_link_options(-fuse-ld=lld)
+  endif()
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

@@ -10,6 +10,12 @@ function(kinemo_set_warnings target)
     # positive, GCC bug 105329, fixed in 13).
     target_compile_options(${target} PRIVATE -Wno-restrict)
   endif()
+  if(CMAKE_UNITY_BUILD AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # In a unity build every source is an #include of the generated unity file, so GCC's
+    # -Wsubobject-linkage ("type uses the anonymous namespace" outside the main file) fires
+    # on each pimpl that holds a file-local type; it is only meaningful for real headers.
+    target_compile_options(${target} PRIVATE -Wno-subobject-linkage)
+  endif()
   if(KINEMO_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # GCC 12's -Wmaybe-uninitialized gives false positives inside libstdc++ (std::function,
     # std::regex, std::optional) once ASan instrumentation is on (GCC bug 105562 and kin);

@@ -5,6 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build pkg-config clang   # toolchain; clang for libFuzzer
+  lld                            # faster linking (CMake falls back to GNU ld without it)
   libeigen3-dev                  # core, optim, fit: linear algebra
   nlohmann-json3-dev             # io: native JSON, OpenPose, KERAAL; server bodies
   libcli11-dev                   # apps/kinemo: command line

@@ -56,7 +56,7 @@ int RunCapture(const CaptureArgs& args) {
 #endif
 }
 
-const CommandRegistration kRegistration(42, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kCaptureRegistration(42, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<CaptureArgs>();
   auto* cmd = app.add_subcommand("capture", "record colour + depth from an OpenNI2 device or .oni file");
   cmd->add_option("--out", args->out, "recording folder to write")->required();

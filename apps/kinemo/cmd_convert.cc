@@ -13,7 +13,7 @@ struct ConvertArgs {
   InputOptions options;
 };
 
-const CommandRegistration kRegistration(11, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kConvertRegistration(11, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<ConvertArgs>();
   auto* cmd = app.add_subcommand("convert", "convert a motion file to another format");
   cmd->add_option("IN", args->input, "input motion file or folder")->required();

@@ -124,7 +124,7 @@ int RunDtw(const DtwArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(40, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kDtwRegistration(40, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<DtwArgs>();
   auto* cmd = app.add_subcommand(
       "dtw",

@@ -49,7 +49,7 @@ int RunEval(const EvalArgs& args) {
   return args.enforce && !e.standard ? 1 : kExitOk;
 }
 
-const CommandRegistration kRegistration(40, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kEvalRegistration(40, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<EvalArgs>();
   auto* cmd = app.add_subcommand("eval", "judge one execution against a template: verdict, score, feedback");
   AddTemplateInputArgs(cmd, args.get());

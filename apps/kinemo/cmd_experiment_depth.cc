@@ -53,7 +53,7 @@ int RunExperimentDepth(const ExperimentDepthArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration("experiment", 50, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kExperimentDepthRegistration("experiment", 50, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<ExperimentDepthArgs>();
   auto* cmd = app.add_subcommand("depth", "lifting + fitting accuracy vs camera distance and angle (simulated RGB-D)");
   cmd->add_option("--data", args->data, "the shared data folder holding ui-prmd/")->required();

@@ -704,7 +704,7 @@ int RunExperiment(const ExperimentArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration("experiment", 40, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kExperimentFitRegistration("experiment", 40, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<ExperimentArgs>();
   auto* cmd = app.add_subcommand("fit", "skeleton fit: accuracy, smoothness, cold starts, real data");
   cmd->add_option("--data", args->data, "shared data folder (cmu-bvh, ui-prmd, keraal)");

@@ -109,7 +109,7 @@ int RunOptimizers(const OptimizersArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration("experiment", 20, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kExperimentOptimizersRegistration("experiment", 20, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<OptimizersArgs>();
   auto* cmd = app.add_subcommand(
       "optimizers", "paper Fig. 4: LM, multistart LM, LM-PSO, LM-MEA, PSO, MEA on test functions");

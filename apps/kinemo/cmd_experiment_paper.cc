@@ -33,7 +33,7 @@ void DrawProgress(double fraction, const std::string& message) {
   std::fflush(stderr);
 }
 
-const CommandRegistration kRegistration("experiment", 90, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kExperimentPaperRegistration("experiment", 90, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<PaperArgs>();
   auto* cmd = app.add_subcommand("paper", "reproduce the paper's experiments (RESULTS.md, report.html, results.json)");
   cmd->add_option("--data", args->data_dir, "data folder laid out like ../shared/data")->required();

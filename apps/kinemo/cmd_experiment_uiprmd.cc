@@ -51,7 +51,7 @@ int RunUiPrmd(const UiPrmdArgs& args, const std::string& command_line) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration("experiment", 30, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kExperimentUiprmdRegistration("experiment", 30, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<UiPrmdArgs>();
   auto* cmd = app.add_subcommand("uiprmd", "LOSO verdict + recognition experiment on UI-PRMD-like data");
   cmd->add_option("--data", args->data, "directory laid out like ../shared/data/ui-prmd")->required();

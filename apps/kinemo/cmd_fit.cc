@@ -128,7 +128,7 @@ int RunFit(const FitArgs& args) {
   return result.failed_frames == static_cast<int>(result.frames.size()) ? kExitBadInput : kExitOk;
 }
 
-const CommandRegistration kRegistration(30, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kFitRegistration(30, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<FitArgs>();
   auto* cmd = app.add_subcommand(
       "fit", "fit a skeleton with fixed bone lengths to a recording (online or batch)");

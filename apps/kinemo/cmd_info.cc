@@ -96,7 +96,7 @@ int RunInfo(const InfoArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(10, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kInfoRegistration(10, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<InfoArgs>();
   auto* cmd = app.add_subcommand("info", "describe a motion file: format, layout, frames, bones");
   cmd->add_option("FILE", args->file, "motion file or folder")->required();

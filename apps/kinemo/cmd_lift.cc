@@ -45,7 +45,7 @@ int RunLift(const LiftArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(40, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kLiftRegistration(40, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<LiftArgs>();
   auto* cmd = app.add_subcommand("lift", "lift a recording folder's 2D keypoints to 3D with its depth images");
   cmd->add_option("RECORDING_DIR", args->recording, "kinemo recording folder (docs/FORMATS.md)")->required();

@@ -107,7 +107,7 @@ int RunLoadTestCommand(LoadTestArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(81, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kLoadtestRegistration(81, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<LoadTestArgs>();
   auto* cmd = app.add_subcommand(
       "loadtest", "bounded load test of the live API on loopback (N sessions x 30 frames/s)");

@@ -114,7 +114,7 @@ int RunRecognize(const RecognizeArgs& args) {
   return args.templates.empty() ? RunExemplars(args, motion) : RunTemplates(args, motion);
 }
 
-const CommandRegistration kRegistration(41, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kRecognizeRegistration(41, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<RecognizeArgs>();
   auto* cmd = app.add_subcommand("recognize", "which action of a template library (or of labelled recordings) a recording is");
   cmd->add_option("FILE", args->file, "motion file")->required();

@@ -43,7 +43,7 @@ int RunReps(const RepsArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(42, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kRepsRegistration(42, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<RepsArgs>();
   auto* cmd = app.add_subcommand("reps", "segment a continuous recording into repetitions, count and score each");
   AddTemplateInputArgs(cmd, args.get());

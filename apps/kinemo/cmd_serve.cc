@@ -59,7 +59,7 @@ int RunServe(ServeArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(80, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kServeRegistration(80, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<ServeArgs>();
   auto* cmd = app.add_subcommand("serve", "HTTP server: REST API, live sessions, web coach");
   cmd->add_option("--host", args->options.host, "address to bind (loopback by default)")

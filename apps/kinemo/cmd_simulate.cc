@@ -36,7 +36,7 @@ int RunSimulate(SimulateArgs& args) {
   return kExitOk;
 }
 
-const CommandRegistration kRegistration(41, [](CLI::App& app) -> CommandRunner {
+const CommandRegistration kSimulateRegistration(41, [](CLI::App& app) -> CommandRunner {
   auto args = std::make_shared<SimulateArgs>();
   auto& o = args->options;
   auto* cmd = app.add_subcommand("simulate", "render a 3D motion through a virtual depth camera into a recording");

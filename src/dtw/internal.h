@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string_view>
 #include <vector>
 
@@ -60,6 +61,8 @@ void ComputeEnvelopeUnchecked(const SequenceRef& candidate, const WarpingWindow&
 // dependencies of a cell are the previous two anti-diagonals and the loop has no
 // loop-carried scalar chain and no branches.
 inline constexpr int kStripRows = 16;
+
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct KernelInput {
   int rows = 0, cols = 0, dims = 0;

@@ -19,7 +19,7 @@
 namespace kinemo::dtw {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
+using internal::kInf;
 
 bool NeighborLess(const Neighbor& x, const Neighbor& y) {
   return x.distance < y.distance || (x.distance == y.distance && x.index < y.index);

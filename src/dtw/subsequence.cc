@@ -15,7 +15,7 @@
 namespace kinemo::dtw {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
+using internal::kInf;
 
 DtwOptions AsDtwOptions(const SubsequenceOptions& options) {
   DtwOptions dtw;

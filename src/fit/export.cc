@@ -4,9 +4,6 @@
 #include <cmath>
 
 namespace kinemo::fit {
-namespace {
-constexpr double kRadToDeg = 180.0 / AngleDof::kPi;
-}  // namespace
 
 Eigen::Vector3d EulerZyx(const Eigen::Matrix3d& r) {
   const double y = std::asin(std::clamp(-r(2, 0), -1.0, 1.0));
@@ -69,7 +66,7 @@ io::BvhDocument FittedSkeletonBvh(const FitResult& result) {
       } else {
         local = JointLocalRotation(model, j, last.angles);
       }
-      doc.values.block<1, 3>(f, column) = (EulerZyx(local) * kRadToDeg).transpose();
+      doc.values.block<1, 3>(f, column) = (EulerZyx(local) * (180.0 / AngleDof::kPi)).transpose();
       column += 3;
     }
   }

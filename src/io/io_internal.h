@@ -1,6 +1,8 @@
 // Helpers shared by the format readers (private to src/io).
 #pragma once
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -31,6 +33,14 @@ inline nlohmann::json ParseJsonOrThrow(std::string_view text, const std::string&
 }
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Lower-case ASCII copy (header and unit names are ASCII; locale-independent on purpose).
+inline std::string AsciiLower(std::string_view s) {
+  std::string out(s);
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return out;
+}
 
 // Rate assumed for keypoint files that state none (OpenPose folders, KERAAL video
 // keypoints, MediaPipe CSV): 30 frames/s, the usual webcam/Kinect video rate. Readers

@@ -12,13 +12,6 @@ namespace {
 
 using internal::kNaN;
 
-std::string Lower(std::string_view s) {
-  std::string out(s);
-  std::transform(out.begin(), out.end(), out.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return out;
-}
-
 struct LandmarkColumns {
   int joint = -1;
   int column[4] = {-1, -1, -1, -1};  // x y z v
@@ -32,7 +25,7 @@ bool LooksLikeMediaPipeCsvHeader(std::string_view header_line) {
   const LayoutPtr mp = GetLayout("mediapipe33");
   int landmark_columns = 0;
   for (auto f : fields) {
-    const std::string h = Lower(Trim(f));
+    const std::string h = internal::AsciiLower(Trim(f));
     if (h.size() > 2 && h[h.size() - 2] == '_' && mp->FindJoint(h.substr(0, h.size() - 2)))
       ++landmark_columns;
   }
@@ -51,7 +44,7 @@ Motion ParseMediaPipeCsv(std::string_view text, const std::string& source_name,
   int label_column = -1;
   std::vector<LandmarkColumns> landmarks;
   for (std::size_t i = 0; i < header.size(); ++i) {
-    const std::string h = Lower(Trim(header[i]));
+    const std::string h = internal::AsciiLower(Trim(header[i]));
     if (h == "label") {
       label_column = static_cast<int>(i);
       continue;

@@ -5,13 +5,14 @@
 
 #include <fmt/format.h>
 
+#include "io_internal.h"
 #include "kinemo/core/error.h"
 #include "kinemo/io/text.h"
 
 namespace kinemo::io {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using internal::kNaN;
 // A coordinate beyond 1000 km is a corrupt file, not a body (same bound as io_internal.h).
 constexpr double kMaxCoordinateMagnitudeM = 1e6;
 

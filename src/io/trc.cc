@@ -12,13 +12,6 @@ namespace {
 
 using internal::kNaN;
 
-std::string Lower(std::string_view s) {
-  std::string out(s);
-  std::transform(out.begin(), out.end(), out.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return out;
-}
-
 }  // namespace
 
 Motion ParseTrc(std::string_view text, const std::string& source_name, const ReadOptions& options) {
@@ -48,7 +41,7 @@ Motion ParseTrc(std::string_view text, const std::string& source_name, const Rea
   if (num_markers < 1 || num_markers != std::floor(num_markers) || num_markers > 4096)
     fail(2, fmt::format("NumMarkers {} must be a positive integer", num_markers));
   double scale = 1.0;
-  const std::string lu = Lower(units);
+  const std::string lu = internal::AsciiLower(units);
   if (lu == "m") scale = 1.0;
   else if (lu == "mm") scale = 0.001;
   else if (lu == "cm") scale = 0.01;

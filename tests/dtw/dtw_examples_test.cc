@@ -14,12 +14,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-Eigen::MatrixXd Column(std::initializer_list<double> values) {
-  Eigen::MatrixXd m(values.size(), 1);
-  int i = 0;
-  for (double v : values) m(i++, 0) = v;
-  return m;
-}
+using testing::Column;
 
 DtwOptions WithPath() {
   DtwOptions o;

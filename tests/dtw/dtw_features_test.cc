@@ -23,12 +23,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-Eigen::MatrixXd Column(std::initializer_list<double> values) {
-  Eigen::MatrixXd m(values.size(), 1);
-  int i = 0;
-  for (double v : values) m(i++, 0) = v;
-  return m;
-}
+using testing::Column;
 
 TEST(TemplateUpdate, AveragesMatchedFramesThenBlends) {
   // Template [0, 10]; recording [0, 0, 20]: path (0,0),(0,1),(1,2) -> template frame 0 sees

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <initializer_list>
 #include <limits>
 #include <random>
 #include <vector>
@@ -15,6 +16,15 @@
 #include "kinemo/dtw/subsequence.h"
 
 namespace kinemo::dtw::testing {
+
+// A one-column series from a list of values (the worked examples' scalar sequences).
+inline Eigen::MatrixXd Column(std::initializer_list<double> values) {
+  Eigen::MatrixXd m(values.size(), 1);
+  int i = 0;
+  for (double v : values) m(i++, 0) = v;
+  return m;
+}
+
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
