@@ -600,6 +600,10 @@ SectionResult DistanceAngle(Context& ctx) {
   fit_options.model.min_confidence = depth::RecordingFitOptions{}.bone_length_min_confidence;
   // Leave-one-subject-out: every recording is fitted once on the clean Kinect joints; the
   // template of fold s is built from the other subjects' fitted recordings.
+  // Captures are fitted as the depth module fits a lifted recording (FitRecording): bones a
+  // capture never shows confidently (feet out of view at 1.5 m, an occluded pelvis at
+  // 60 deg) are bridged rather than the capture refused (RecordingFitOptions).
+  const fit::FitOptions capture_fit_options = depth::LiftedFitOptions(fit_options);
   ctx.Say(0.0, fmt::format("distance/angle: fitting {} clean recordings", all.size()));
   std::vector<LabelledMotion> fitted(all.size());
   ParallelFor(static_cast<int>(all.size()), threads, [&](int i) {
@@ -683,7 +687,7 @@ SectionResult DistanceAngle(Context& ctx) {
       // length cannot be calibrated) gets no verdict: it counts as a wrong decision, and
       // the reason is reported, rather than aborting the run or dropping the recording.
       try {
-        const fit::FitResult fit_result = fit::FitMotion(capture.lifted, fit_options, &depth);
+        const fit::FitResult fit_result = fit::FitMotion(capture.lifted, capture_fit_options, &depth);
         outcomes[k].hit = judge(test[k], fit_result.fitted);
         outcomes[k].fitted_error = Mpjpe(fit_result.fitted, truth);
       } catch (const InvalidArgument& e) {
