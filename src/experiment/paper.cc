@@ -476,17 +476,12 @@ SimulatedCapture SimulateAndLift(const Motion& motion, const Condition& conditio
                                      depth::SurfaceToCentreOffsets(motion.layout()));
   SimulatedCapture out{Motion(motion.layout_ptr(), motion.rate_hz()), {}};
   out.lifted.metadata = motion.metadata;
-  const depth::RigidTransform world_T_camera = calibration.keypoint_camera_to_world();
   for (int f = 0; f < motion.num_frames(); ++f) {
     auto image = std::make_shared<depth::DepthImage>();
     depth::Keypoints2D keypoints;
     simulator.RenderFrame(f, image.get(), &keypoints);
-    const depth::LiftedKeypoints lifted = lifter.Lift(*image, calibration.keypoint_camera(), keypoints);
-    Motion::Frame world(3, motion.num_joints());
-    for (int j = 0; j < motion.num_joints(); ++j)
-      world.col(j) = lifted.points.col(j).allFinite() ? world_T_camera * Eigen::Vector3d(lifted.points.col(j))
-                                                      : Eigen::Vector3d::Constant(std::nan(""));
-    out.lifted.AppendFrame(world, lifted.confidences, motion.time_s(f));
+    const depth::WorldLiftedFrame lifted = depth::LiftFrameToWorld(lifter, calibration, *image, keypoints);
+    out.lifted.AppendFrame(lifted.positions, lifted.confidences, motion.time_s(f));
     out.depth.push_back(std::make_shared<depth::DepthImageObservation>(
         calibration.depth_camera, calibration.camera_to_world, image));
   }
