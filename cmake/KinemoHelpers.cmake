@@ -52,17 +52,27 @@ function(kinemo_add_module name)
   kinemo_apply_sanitizers(kinemo_${name})
 endfunction()
 
-# kinemo_add_test(NAME SOURCES ... DEPS ...): a GoogleTest executable registered with CTest.
+# kinemo_add_test(NAME SOURCES ... DEPS ... [COST seconds]): a GoogleTest executable
+# registered with CTest. COST is a test's expected run time: ctest -j starts the costliest
+# tests first, so a long test does not start last and hold up the whole suite on a clean
+# clone (which has no timing history); give it for tests that take tens of seconds.
 function(kinemo_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "COST" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_definitions(${name} PRIVATE
     KINEMO_TEST_DATA_DIR="${KINEMO_DATA_DIR}"
     KINEMO_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  # Test sources build at -O2 in Release: -O3 took 1.65x the CPU time on a test unity batch
+  # (io_test: 33.4 s against 20.2 s) and tests check results, not speed; the libraries they
+  # link, the benchmarks and the CLI keep the build type's -O3.
+  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O2>)
   kinemo_set_warnings(${name})
   kinemo_apply_sanitizers(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 COST ${ARG_COST})
 endfunction()
 
 # kinemo_add_benchmark(MODULE SOURCES ... DEPS ...): <build>/bench/<module>_benchmark.

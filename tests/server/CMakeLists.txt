@@ -25,5 +25,6 @@ if(KINEMO_NODE AND EXISTS ${PROJECT_SOURCE_DIR}/web/package.json)
             --kinemo $<TARGET_FILE:kinemo_cli> --fixture-tool $<TARGET_FILE:make_browser_fixture>
             --web ${PROJECT_SOURCE_DIR}/web/dist --out ${PROJECT_BINARY_DIR}/web-test-output
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/web)
-  set_tests_properties(web_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  # About 100 s (MediaPipe Pose runs in software in headless chromium): start it first.
+  set_tests_properties(web_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 COST 100)
 endif()
