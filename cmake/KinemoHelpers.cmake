@@ -66,9 +66,10 @@ function(kinemo_add_test name)
   target_compile_definitions(${name} PRIVATE
     KINEMO_TEST_DATA_DIR="${KINEMO_DATA_DIR}"
     KINEMO_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  # Test sources build at -O2 in Release: -O3 took 1.65x the CPU time on a test unity batch
-  # (io_test: 33.4 s against 20.2 s) and tests check results, not speed; the libraries they
-  # link, the benchmarks and the CLI keep the build type's -O3.
+  # Test sources build at -O2 in Release: -O3 took 13-65% more CPU time per test unity batch,
+  # measured back to back (io_test 33.4 s against 20.2 s, optim_test 39.9 / 34.6, server_test
+  # 19.2 / 16.5, eval_test 16.4 / 14.2), and tests check results, not speed; the libraries
+  # they link, the benchmarks and the CLI keep the build type's -O3.
   target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O2>)
   kinemo_set_warnings(${name})
   kinemo_apply_sanitizers(${name})

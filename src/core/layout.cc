@@ -4,6 +4,7 @@
 #include <cctype>
 #include <map>
 #include <mutex>
+#include <unordered_set>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -23,6 +24,12 @@ std::string Normalise(std::string_view name) {
   for (char c : name)
     if (std::isalnum(static_cast<unsigned char>(c)))
       out.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+  return out;
+}
+
+std::string AsciiLowerCopy(std::string_view s) {
+  std::string out(s);
+  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return out;
 }
 
@@ -138,13 +145,16 @@ SkeletonLayout::SkeletonLayout(std::string id, std::vector<std::string> joint_na
   if (!rest_offsets_.empty() && static_cast<int>(rest_offsets_.size()) != n)
     throw InvalidArgument(fmt::format("skeleton layout '{}': {} joints but {} rest offsets", id_,
                                       n, rest_offsets_.size()));
+  // Names are unique ignoring case. A hash set keeps this linear: marker sets and hostile
+  // files can hold thousands of names (the C3D fuzzer spent most of its time here).
+  std::unordered_set<std::string> seen;
+  seen.reserve(names_.size());
   for (int i = 0; i < n; ++i) {
     if (names_[i].empty())
       throw InvalidArgument(fmt::format("skeleton layout '{}': joint {} has an empty name", id_, i));
-    for (int j = 0; j < i; ++j)
-      if (EqualsIgnoreCase(names_[i], names_[j]))
-        throw InvalidArgument(
-            fmt::format("skeleton layout '{}': joint name '{}' appears twice", id_, names_[i]));
+    if (!seen.insert(AsciiLowerCopy(names_[i])).second)
+      throw InvalidArgument(
+          fmt::format("skeleton layout '{}': joint name '{}' appears twice", id_, names_[i]));
   }
   children_.assign(n, {});
   for (int i = 0; i < n; ++i) {

@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <unordered_set>
 
 #include "io_internal.h"
 #include "kinemo/io/text.h"
@@ -220,16 +221,16 @@ C3dDocument ParseC3d(std::string_view bytes, const std::string& source_name, con
       if (static_cast<int>(doc.labels.size()) < doc.num_points) doc.labels.push_back(s);
   }
   for (int i = static_cast<int>(doc.labels.size()); i < doc.num_points; ++i) doc.labels.push_back("");
+  // Labels become joint names, which are unique ignoring case: a repeated label gets the
+  // point's number appended (until unique). A hash set keeps this linear in the points.
+  std::unordered_set<std::string> taken;
+  taken.reserve(doc.labels.size());
   for (int i = 0; i < doc.num_points; ++i) {
     std::string& label = doc.labels[i];
     if (label.empty()) label = fmt::format("point{}", i + 1);
     for (char& c : label)
       if (static_cast<unsigned char>(c) < 0x20) c = '_';
-    for (int j = 0; j < i; ++j)
-      if (doc.labels[j] == label) {
-        label += fmt::format("_{}", i + 1);
-        break;
-      }
+    while (!taken.insert(internal::AsciiLower(label)).second) label += fmt::format("_{}", i + 1);
   }
   // Data: per frame, points x (x, y, z, residual word), then the analog samples.
   // The header's data block is used; POINT:DATA_START agrees with it in conforming files.

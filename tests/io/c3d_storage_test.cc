@@ -236,5 +236,18 @@ TEST(C3dStorage, MipsIntegerReadsTheSamePointsAndConvertsToMetres) {
     }
 }
 
+TEST(C3dStorage, RepeatedLabelsIgnoringCaseBecomeUniqueJointNames) {
+  // Joint names are unique ignoring case, so "lasi" after "LASI" must be renamed too, or
+  // the layout would refuse the file.
+  C3dContent content;
+  content.labels = {"LASI", "lasi", "LASI", "RASI"};
+  content.frames = {Eigen::Matrix3Xd::Constant(3, 4, 100.0)};
+  const C3dDocument doc = ParseC3d(C3dWriter(false, -1.0).Write(content), "labels.c3d");
+  EXPECT_EQ(doc.labels, (std::vector<std::string>{"LASI", "lasi_2", "LASI_3", "RASI"}));
+  const Motion m = C3dToMotion(doc, "labels.c3d");
+  EXPECT_EQ(m.num_joints(), 4);
+  EXPECT_EQ(m.layout().joint_name(1), "lasi_2");
+}
+
 }  // namespace
 }  // namespace kinemo::io
