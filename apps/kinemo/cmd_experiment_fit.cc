@@ -29,6 +29,9 @@ constexpr int kCmuDecimation = 4;
 // this much above that of the online tracking fit of the same frame (which started from
 // the previous frame's pose): a wrong minimum (turned body, crossed limbs) is > 100 mm off.
 constexpr double kColdStartMarginM = 0.02;
+// The Tukey scale of FitOptions::batch_redescending_scale_m when it is switched on here:
+// the value argued in fitter.h from the corruption's noise and outlier sizes (not tuned).
+constexpr double kRedescendingScaleM = 0.15;
 
 struct ExperimentArgs {
   std::string data = "../shared/data";
@@ -150,6 +153,13 @@ struct ColdStartCase {
   Eigen::VectorXd confidences;
   fit::Pose reference;
   double reference_energy = 0, tracking_error_m = 0;
+  // The reference's single-frame energy with Tukey's biweight (kRedescendingScaleM) as the
+  // IK loss: whether a redescending loss would prefer the reference to the failure.
+  double reference_tukey_energy = 0;
+  // An arm or leg none of whose joints below the shoulder or hip (elbow and wrist, knee
+  // and ankle) is in the input: its pose is not determined by this frame (only by the
+  // pose prior and the ranges), so no single-frame fit can be held to the truth there.
+  bool unobserved_limb = false;
 };
 
 // Body part of a model joint for the failure analysis.
@@ -189,7 +199,8 @@ constexpr double kOutlierM = 0.15;
 
 FailureAnalysis AnalyseFailure(const fit::KinematicModel& model, const std::vector<int>& mirror,
                                const ColdStartCase& c, const fit::Pose& pose,
-                               const Eigen::Matrix3Xd& positions, double energy) {
+                               const Eigen::Matrix3Xd& positions, double energy,
+                               double tukey_energy) {
   const int joints = model.num_joints();
   double direct = 0, mirrored = 0;
   double part_sum[5] = {0, 0, 0, 0, 0};
@@ -220,6 +231,7 @@ FailureAnalysis AnalyseFailure(const fit::KinematicModel& model, const std::vect
   else if (!parts.empty()) kind = "limb: " + parts.substr(0, parts.find_first_of("0123456789") - 1);
   else kind = "small";
   if (energy < c.reference_energy) kind += " (lower energy)";
+  if (c.unobserved_limb) kind += " (unobserved limb)";
   FailureAnalysis a;
   a.kind = kind;
   double error = 0, reference_error = 0;
@@ -237,8 +249,9 @@ FailureAnalysis AnalyseFailure(const fit::KinematicModel& model, const std::vect
       input += fmt::format("{}{} {}", input.empty() ? "" : ", ", model.layout().joint_name(j),
                            missing ? std::string("missing") : fmt::format("{:.0f} cm off", off * 100));
   }
-  a.details = fmt::format("{} | {} | {} | {:.3f} | {:.0f} | {:.0f} | {:.0f} | {} | {:.0f} / {:.0f} | {} | {}",
-                          c.recording, c.yaw_deg, c.frame, energy / c.reference_energy, turned,
+  a.details = fmt::format("{} | {} | {} | {:.3f} | {:.3f} | {:.0f} | {:.0f} | {:.0f} | {} | {:.0f} / {:.0f} | {} | {}",
+                          c.recording, c.yaw_deg, c.frame, energy / c.reference_energy,
+                          tukey_energy / c.reference_tukey_energy, turned,
                           direct * 1e3, mirrored * 1e3, parts.empty() ? "-" : parts,
                           error / joints * 1e3, reference_error / joints * 1e3,
                           input.empty() ? "-" : input, kind);
@@ -307,54 +320,87 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
         cs.reference = reference_fitter.pose();
         cs.reference_energy = reference_fitter.DataTerms(
             cs.reference, {&cs.observed, &cs.confidences, nullptr}, nullptr, nullptr);
+        cs.reference_tukey_energy = reference_fitter.DataTerms(
+            cs.reference, {&cs.observed, &cs.confidences, nullptr}, nullptr, nullptr, nullptr,
+            kRedescendingScaleM);
         cs.reference_positions.resize(3, yawed.num_joints());
         for (int j = 0; j < yawed.num_joints(); ++j) {
           cs.reference_positions.col(j) = reference_fitter.fk().position[j];
           cs.tracking_error_m += (tracked.fitted.position(cs.frame, j) - cs.truth.col(j)).norm();
         }
         cs.tracking_error_m /= yawed.num_joints();
+        int part_seen[5] = {0, 0, 0, 0, 0}, part_joints[5] = {0, 0, 0, 0, 0};
+        for (int j = 0; j < yawed.num_joints(); ++j) {
+          const int part = static_cast<int>(PartOf(models[k]->joint(j)));
+          ++part_joints[part];
+          if (cs.observed.col(j).allFinite() && cs.confidences[j] > 0) ++part_seen[part];
+        }
+        for (int part = 1; part < 5; ++part)
+          if (part_joints[part] > 0 && part_seen[part] == 0) cs.unobserved_limb = true;
         cases.push_back(std::move(cs));
       }
     }
   }
-  md << "| strategy | success (a) vs tracking | success (b) right basin | success (c) right basin "
+  int unobserved = 0;
+  for (const ColdStartCase& c : cases) unobserved += c.unobserved_limb ? 1 : 0;
+  md << fmt::format(
+      "Frames with an unobserved limb (an arm or leg none of whose joints below the shoulder "
+      "or hip is in the input; its pose is then set by the pose prior and the ranges alone, "
+      "so no single-frame fit can be held to the truth there): {} of {}. They are in every "
+      "headline number; the column (b') gives (b) without them.\n\n",
+      unobserved, cases.size());
+  md << "| strategy | success (a) vs tracking | success (b) right basin | success (b') right basin, "
+        "frames with every limb observed | success (c) right basin "
         "or lower energy | median error (mm) | median CPU time (us) | 95th percentile CPU time "
         "(us) | failures (b) at yaw (deg) | failures (b) by kind |\n"
-        "|---|---|---|---|---|---|---|---|---|\n";
+        "|---|---|---|---|---|---|---|---|---|---|\n";
   std::ostringstream details;
-  details << "Failures (b): the first " << kFailureRowsListed
-          << " of each strategy but zero_pose (the counts by kind are in the table above): recording index, yaw, frame, "
+  details << "Failures (b): all of the default (torso_limbs), the first " << kFailureRowsListed
+          << " of each other strategy but zero_pose (the counts by kind are in the table above): recording index, yaw, frame, "
              "single-frame energy of the cold-start fit over that of the reference minimum (< 1: "
-             "the energy prefers the wrong pose, no global search can fix it), root rotation "
+             "the energy prefers the wrong pose, no global search can fix it), the same with "
+             "Tukey's biweight of scale "
+          << kRedescendingScaleM * 100
+          << " cm as the IK loss (< 1: a redescending loss prefers the wrong pose too), root rotation "
              "difference to the reference (deg), mean joint distance to the reference (mm), the "
              "same with left and right joints swapped (mm), body parts whose joints are more "
              "than "
           << kPartOffM * 100 << " cm off on average (cm), mean joint error to the truth of the "
              "cold-start fit and of the reference (mm), the frame's missing and outlier input joints, kind.\n\n"
-          << "| strategy | recording | yaw | frame | energy ratio | root turned (deg) | distance "
+          << "| strategy | recording | yaw | frame | energy ratio | Tukey energy ratio | root turned (deg) | distance "
              "(mm) | L/R-swapped distance (mm) | parts off (cm) | error to truth (mm) | input missing / outliers | kind |\n"
-             "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   // Every strategy with the default options, and torso_limbs (the default) with the
   // bone-length check of the cold start on (FitOptions::cold_start_bone_check_m), to show
   // what the check does. kBoneCheckM: the value argued in fitter.h from the corruption's
   // documented noise and stretch, not tuned here.
+  // And torso_limbs with its candidates compared by Tukey's biweight
+  // (FitOptions::cold_start_selection_scale_m; kSelectionScaleM, the value argued in
+  // fitter.h from the corruption's noise and outlier sizes, not tuned here).
   struct Variant {
     fit::ColdStartStrategy strategy;
     bool bone_check;
+    bool tukey_selection;
   };
   const Variant variants[] = {
-      {fit::ColdStartStrategy::kZeroPose, false},       {fit::ColdStartStrategy::kYawStarts, false},
-      {fit::ColdStartStrategy::kTorsoAlignment, false}, {fit::ColdStartStrategy::kTorsoLimbs, false},
-      {fit::ColdStartStrategy::kTorsoLimbs, true},      {fit::ColdStartStrategy::kPsoRootRotation, false},
-      {fit::ColdStartStrategy::kLmPso, false}};
+      {fit::ColdStartStrategy::kZeroPose, false, false},
+      {fit::ColdStartStrategy::kYawStarts, false, false},
+      {fit::ColdStartStrategy::kTorsoAlignment, false, false},
+      {fit::ColdStartStrategy::kTorsoLimbs, false, false},
+      {fit::ColdStartStrategy::kTorsoLimbs, false, true},
+      {fit::ColdStartStrategy::kTorsoLimbs, true, false},
+      {fit::ColdStartStrategy::kPsoRootRotation, false, false},
+      {fit::ColdStartStrategy::kLmPso, false, false}};
   constexpr double kBoneCheckM = 0.15;
+  constexpr double kSelectionScaleM = 0.15;
   for (const Variant& variant : variants) {
     const fit::ColdStartStrategy strategy = variant.strategy;
     const std::string name =
         std::string(fit::ToString(strategy)) +
-        (variant.bone_check ? fmt::format(" (bone check {} m)", kBoneCheckM) : "");
+        (variant.bone_check ? fmt::format(" (bone check {} m)", kBoneCheckM) : "") +
+        (variant.tukey_selection ? fmt::format(" (Tukey selection {} m)", kSelectionScaleM) : "");
     int listed = 0;  // failure rows listed for this variant
-    int success = 0, basin_success = 0, lower_energy = 0, total = 0;
+    int success = 0, basin_success = 0, lower_energy = 0, total = 0, observed_success = 0;
     std::vector<double> errors, times;
     std::map<int, int> basin_failures;
     std::map<std::string, int> kinds;
@@ -364,6 +410,7 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
       fit::FitOptions o;
       o.cold_start = strategy;
       if (variant.bone_check) o.cold_start_bone_check_m = kBoneCheckM;
+      if (variant.tukey_selection) o.cold_start_selection_scale_m = kSelectionScaleM;
       fitters.emplace_back(model, o);
       mirrors.push_back(fit::MirroredJoints(model->layout()));
     }
@@ -387,16 +434,23 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
       if (e <= c.tracking_error_m + kColdStartMarginM) ++success;
       if (to_basin <= kColdStartMarginM) {
         ++basin_success;
+        if (!c.unobserved_limb) ++observed_success;
         continue;
       }
       ++basin_failures[c.yaw_deg];
       const double energy = fitter.DataTerms(fitter.pose(), {&c.observed, &c.confidences, nullptr},
                                              nullptr, nullptr);
+      const double tukey_energy =
+          fitter.DataTerms(fitter.pose(), {&c.observed, &c.confidences, nullptr}, nullptr,
+                           nullptr, nullptr, kRedescendingScaleM);
       const FailureAnalysis a = AnalyseFailure(*models[c.recording], mirrors[c.recording], c,
-                                               fitter.pose(), positions, energy);
+                                               fitter.pose(), positions, energy, tukey_energy);
       ++kinds[a.kind];
       if (energy < c.reference_energy) ++lower_energy;
-      if (strategy != fit::ColdStartStrategy::kZeroPose && listed < kFailureRowsListed) {
+      const bool is_default = strategy == fit::FitOptions{}.cold_start && !variant.bone_check &&
+                              !variant.tukey_selection;
+      if (strategy != fit::ColdStartStrategy::kZeroPose &&
+          (listed < kFailureRowsListed || is_default)) {
         details << "| " << name << " | " << a.details << " |\n";
         ++listed;
       }
@@ -409,9 +463,12 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
     for (const auto& [kind, count] : kinds)
       by_kind += fmt::format("{}{} (x{})", by_kind.empty() ? "" : ", ", kind, count);
     const int optimiser_success = basin_success + lower_energy;
-    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {:.0f} | {} | {} |\n",
+    const int observed_total = total - unobserved;
+    md << fmt::format("| {} | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f}% ({}/{}) | {:.1f} | {:.0f} | {:.0f} | {} | {} |\n",
                       name, 100.0 * success / total, success, total,
                       100.0 * basin_success / total, basin_success, total,
+                      100.0 * observed_success / std::max(observed_total, 1), observed_success,
+                      observed_total,
                       100.0 * optimiser_success / total, optimiser_success, total,
                       errors[errors.size() / 2] * 1e3, times[times.size() / 2] * 1e6,
                       times[(times.size() * 95) / 100] * 1e6, yaws.empty() ? "none" : yaws,
@@ -505,6 +562,14 @@ int RunExperiment(const ExperimentArgs& args) {
     variants.push_back({"fit, batch (block descent, 4 sweeps)", o});
     o.batch_solver = fit::BatchSolver::kJointLm;
     variants.push_back({"fit, batch (joint LM, the default)", o});
+    // The joint LM with the other setting of its redescending second solve
+    // (FitOptions::batch_redescending_scale_m: the value argued in fitter.h, or off).
+    const double redescending = o.batch_redescending_scale_m > 0 ? 0.0 : kRedescendingScaleM;
+    o.batch_redescending_scale_m = redescending;
+    variants.push_back({redescending > 0
+                            ? fmt::format("fit, batch (joint LM, then Tukey {} m)", redescending)
+                            : std::string("fit, batch (joint LM, no Tukey second solve)"),
+                        o});
   }
   for (const auto* set : {&test_set, &all_set}) {
     double raw_e = 0, raw_j = 0, raw_cv = 0, truth_j = 0;
@@ -593,6 +658,13 @@ int RunExperiment(const ExperimentArgs& args) {
     o.mode = fit::FitMode::kBatch;
     o.pose_prior_weight = w;
     sweep_row(fmt::format("batch: pose_prior_weight {}", w), o);
+  }
+  // The redescending second solve on or off (its scale is argued, not swept).
+  for (double scale : {0.0, kRedescendingScaleM}) {
+    fit::FitOptions o;
+    o.mode = fit::FitMode::kBatch;
+    o.batch_redescending_scale_m = scale;
+    sweep_row(fmt::format("batch: batch_redescending_scale_m {}", scale), o);
   }
   for (fit::FitMode mode : {fit::FitMode::kOnline, fit::FitMode::kBatch})
     for (int rounds : {0, 1, 2}) {

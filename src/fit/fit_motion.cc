@@ -138,6 +138,10 @@ class JointBatchSolver {
     wa_.head<3>().setConstant(options.translation_acceleration_weight);
   }
 
+  // The IK loss of the data terms: > 0 Tukey's biweight of that scale, 0 the fit's
+  // ik_loss (FitOptions::batch_redescending_scale_m).
+  void set_tukey_scale(double tukey_m) { tukey_m_ = tukey_m; }
+
   // Refines `poses` (the online fit) in place; fills the batch fields of `result`.
   void Solve(std::vector<Pose>* poses, FitResult* result) {
     const int blocks = static_cast<int>(frame_of_block_.size());
@@ -259,7 +263,8 @@ class JointBatchSolver {
 
   double Cost(const std::vector<Pose>& poses) {
     double sum = SmoothnessCost(poses);
-    for (int f : frame_of_block_) sum += fitter_.DataTerms(poses[f], obs_[f], nullptr, nullptr);
+    for (int f : frame_of_block_)
+      sum += fitter_.DataTerms(poses[f], obs_[f], nullptr, nullptr, nullptr, tukey_m_);
     return sum;
   }
 
@@ -275,7 +280,7 @@ class JointBatchSolver {
     g->setZero();
     double cost = SmoothnessCost(poses);
     for (int f : frame_of_block_) {
-      cost += fitter_.DataTerms(poses[f], obs_[f], &hf_, &gf_);
+      cost += fitter_.DataTerms(poses[f], obs_[f], &hf_, &gf_, nullptr, tukey_m_);
       const long o = static_cast<long>(block_[f]) * n_;
       g->segment(o, n_) += gf_;
       for (int c = 0; c < n_; ++c)
@@ -320,6 +325,7 @@ class JointBatchSolver {
   FrameFitter& fitter_;
   const std::vector<FrameObservation>& obs_;
   const int n_;
+  double tukey_m_ = 0.0;
   std::vector<int> block_;           // frame -> block index, -1 when not fitted
   std::vector<int> frame_of_block_;
   Eigen::VectorXd wv_, wa_;
@@ -418,6 +424,15 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
       obs[f] = FrameObservation{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr};
     JointBatchSolver solver(model, options, &fitter, obs, ok);
     solver.Solve(&result.poses, &result);
+    if (options.batch_redescending_scale_m > 0) {
+      // The graduated second solve (FitOptions::batch_redescending_scale_m): iterations
+      // add up; the initial cost stays that of the first solve's energy, the final one is
+      // the redescending energy's.
+      const double initial_cost = result.batch_initial_cost;
+      solver.set_tukey_scale(options.batch_redescending_scale_m);
+      solver.Solve(&result.poses, &result);
+      result.batch_initial_cost = initial_cost;
+    }
     for (int f = 0; f < frames; ++f) {
       if (!ok[f]) continue;
       FrameFitSummary& record = result.frames[f];

@@ -52,6 +52,16 @@ Eigen::Matrix3d Kabsch(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b,
   return svd.matrixV() * d * svd.matrixU().transpose();
 }
 
+// Tukey's biweight in Ceres' convention (ceres::TukeyLoss, rho'(0) = 1): rho(s) =
+// a^2/3 (1 - (1 - s/a^2)^3) for a squared residual s <= a^2, a^2/3 beyond. Redescending: a
+// joint farther than a from the fit costs a constant however far it is, so following it
+// gains nothing (Cauchy's log(1 + s/a^2) keeps growing).
+double TukeyRho(double s, double a2) {
+  if (s >= a2) return a2 / 3.0;
+  const double t = 1.0 - s / a2;
+  return a2 / 3.0 * (1.0 - t * t * t);
+}
+
 // Wraps an angle to (-pi, pi].
 double WrapAngle(double a) {
   a = std::fmod(a + kPi, 2 * kPi);
@@ -222,6 +232,9 @@ bool FitOptions::IsValid(std::string* error) const {
   if (!non_negative(cold_start_bone_check_m))
     return fail(fmt::format("cold_start_bone_check_m must be >= 0, got {}",
                             cold_start_bone_check_m));
+  if (!non_negative(cold_start_selection_scale_m))
+    return fail(fmt::format("cold_start_selection_scale_m must be >= 0, got {}",
+                            cold_start_selection_scale_m));
   if (yaw_starts < 1 || yaw_starts > 360)
     return fail(fmt::format("yaw_starts must be in [1, 360], got {}", yaw_starts));
   if (pso_swarm_size < 2 || pso_generations < 1 || lm_pso_rounds < 1)
@@ -238,6 +251,9 @@ bool FitOptions::IsValid(std::string* error) const {
   if (batch_max_iterations < 0 || batch_max_iterations > 10000)
     return fail(fmt::format("batch_max_iterations must be in [0, 10000], got {}",
                             batch_max_iterations));
+  if (!non_negative(batch_redescending_scale_m))
+    return fail(fmt::format("batch_redescending_scale_m must be >= 0, got {}",
+                            batch_redescending_scale_m));
   if (!non_negative(batch_function_tolerance))
     return fail(fmt::format("batch_function_tolerance must be >= 0, got {}",
                             batch_function_tolerance));
@@ -287,6 +303,9 @@ struct FrameFitter::Impl {
   Eigen::VectorXd checked_confidence;
   std::vector<int> bad_bones, good_bones;
   std::vector<char> rejected;
+  // Selection energy (Energy with selection = true) of the best cold-start candidate so
+  // far: the candidates are compared by it (FitOptions::cold_start_selection_scale_m).
+  double best_selection = std::numeric_limits<double>::infinity();
 
   Impl(std::shared_ptr<const KinematicModel> m, FitOptions o)
       : model(std::move(m)), options(std::move(o)) {
@@ -348,17 +367,37 @@ struct FrameFitter::Impl {
     return true;
   }
 
-  // E(x) for the pose whose forward kinematics is in `f` (paper eq. 4, see fitter.h).
+  // rho and rho' of one joint's squared residual s: the fit's robust loss, or Tukey's
+  // biweight of scale `tukey_m` when it is > 0 (the cold start's selection loss,
+  // FitOptions::cold_start_selection_scale_m; the batch's second solve,
+  // FitOptions::batch_redescending_scale_m).
+  void IkLoss(double s, double tukey_m, double* rho, double* rho_d) const {
+    if (tukey_m > 0) {
+      const double a2 = tukey_m * tukey_m;
+      *rho = TukeyRho(s, a2);
+      const double t = s < a2 ? 1.0 - s / a2 : 0.0;
+      *rho_d = t * t;
+      return;
+    }
+    optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, s, rho, rho_d);
+  }
+  double IkRho(double s, double tukey_m) const {
+    double rho = 0.0, rho_d = 0.0;
+    IkLoss(s, tukey_m, &rho, &rho_d);
+    return rho;
+  }
+  double SelectionScale() const { return options.cold_start_selection_scale_m; }
+
+  // E(x) for the pose whose forward kinematics is in `f` (paper eq. 4, see fitter.h);
+  // `tukey_m` > 0: with Tukey's biweight of that scale as the IK loss (IkLoss).
   double Energy(const Pose& x, const FkResult& f, const FrameObservation& obs,
-                const Pose* target, double smooth_scale) const {
+                const Pose* target, double smooth_scale, double tukey_m = 0.0) const {
     const int joints = model->num_joints();
     double ik = 0.0, depth = 0.0;
     for (int j = 0; j < joints; ++j) {
       if (!Visible(obs, j)) continue;
       const double s = (f.position[j] - obs.positions->col(j)).squaredNorm();
-      double rho = 0.0, rho_d = 0.0;
-      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, s, &rho, &rho_d);
-      ik += Confidence(obs, j) * rho;
+      ik += Confidence(obs, j) * IkRho(s, tukey_m);
       if (obs.depth && options.depth_weight > 0) {
         double r = 0.0;
         if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
@@ -389,7 +428,7 @@ struct FrameFitter::Impl {
 
   // Gauss-Newton normal equations h, g at (x, f): lower triangle of h.
   void BuildSystem(const Pose& x, const FkResult& f, const FrameObservation& obs,
-                   const Pose* target, double smooth_scale) {
+                   const Pose* target, double smooth_scale, double tukey_m = 0.0) {
     h.setZero();
     g.setZero();
     const int joints = model->num_joints();
@@ -398,7 +437,7 @@ struct FrameFitter::Impl {
       if (!Visible(obs, j)) continue;
       const Eigen::Vector3d r = f.position[j] - obs.positions->col(j);
       double rho = 0.0, rho_d = 0.0;
-      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, r.squaredNorm(), &rho, &rho_d);
+      IkLoss(r.squaredNorm(), tukey_m, &rho, &rho_d);
       const double w = options.ik_weight * Confidence(obs, j) * rho_d;
       const auto& list = dofs_of_joint[j];
       const int k = static_cast<int>(list.size());
@@ -609,8 +648,8 @@ struct FrameFitter::Impl {
     return sum / std::max(count, 1);
   }
 
-  // One cold-start LM run from a root rotation; keeps the best (lowest median residual,
-  // energy as tie-break) in `best`.
+  // One cold-start LM run from a root rotation; keeps the best (lowest selection energy,
+  // see FitOptions::cold_start_selection_scale_m) in `best`.
   void TryStart(const Eigen::Matrix3d& rotation, const FrameObservation& obs, FrameFitSummary* s,
                 Pose* best, FrameFitSummary* best_summary, bool* have_best,
                 const Eigen::Vector3d* translation = nullptr) {
@@ -621,10 +660,12 @@ struct FrameFitter::Impl {
     Solve(scratch, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
     s->iterations += run.iterations;
     Residuals(fk[current], obs, &run);
-    if (!*have_best || run.final_cost < best_summary->final_cost) {
+    const double selection = Energy(pose, fk[current], obs, nullptr, 0.0, SelectionScale());
+    if (!*have_best || selection < best_selection) {
       *best = pose;
       *best_summary = run;
       *have_best = true;
+      best_selection = selection;
     }
   }
 
@@ -664,10 +705,8 @@ struct FrameFitter::Impl {
     double ik = 0.0, depth = 0.0, limits = 0.0, prior = 0.0;
     for (int j : limb.joints) {
       if (!Visible(obs, j)) continue;
-      double rho = 0.0, rho_d = 0.0;
-      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m,
-                          (f.position[j] - obs.positions->col(j)).squaredNorm(), &rho, &rho_d);
-      ik += Confidence(obs, j) * rho;
+      ik += Confidence(obs, j) *
+            IkRho((f.position[j] - obs.positions->col(j)).squaredNorm(), SelectionScale());
       if (obs.depth && options.depth_weight > 0) {
         double r = 0.0;
         if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
@@ -761,7 +800,8 @@ struct FrameFitter::Impl {
   // Limb restarts after a cold start (`best`, with the torso in place): each limb set
   // analytically (with and without its middle joint), LM from both, and per limb the
   // candidate (of those two and `best`) with the lowest limb energy; their combination is
-  // polished by LM and kept when its energy is lower. A limb's wrong minimum (elbow or
+  // polished by LM and kept when its energy is lower (energies of the selection loss,
+  // FitOptions::cold_start_selection_scale_m). A limb's wrong minimum (elbow or
   // knee on the wrong side of the shoulder-wrist or hip-ankle axis, typically when the
   // middle joint is missing or an outlier) is not reachable by LM from the right one.
   void RefineLimbs(const FrameObservation& obs, FrameFitSummary* s, Pose* best,
@@ -787,13 +827,13 @@ struct FrameFitter::Impl {
       Solve(limb_candidates[c], obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
       s->iterations += run.iterations;
       limb_candidates[c] = pose;
-      candidate_cost[c] = run.final_cost;
+      candidate_cost[c] = Energy(pose, fk[current], obs, nullptr, 0.0, SelectionScale());
     }
     if (!changed[0] && !changed[1]) return;
     // Per limb the lowest limb energy; the torso from the lowest total energy.
     Pose& combined = limb_candidates[2];
     int base = -1;  // -1: best
-    double base_cost = best_summary->final_cost;
+    double base_cost = best_selection;
     for (int c = 0; c < 2; ++c)
       if (candidate_cost[c] < base_cost) base_cost = candidate_cost[c], base = c;
     combined = base < 0 ? *best : limb_candidates[base];
@@ -826,10 +866,12 @@ struct FrameFitter::Impl {
     } else {
       return;
     }
-    if (run.final_cost < best_summary->final_cost) {
+    const double selection = Energy(pose, fk[current], obs, nullptr, 0.0, SelectionScale());
+    if (selection < best_selection) {
       Residuals(fk[current], obs, &run);
       *best = pose;
       *best_summary = run;
+      best_selection = selection;
     }
   }
 
@@ -947,10 +989,12 @@ struct FrameFitter::Impl {
       Solve(candidate, obs, nullptr, 0.0, options.max_cold_start_iterations, &run);
       s->iterations += run.iterations;
       Residuals(fk[current], obs, &run);
-      if (!*have_best || run.final_cost < best_summary->final_cost) {
+      const double selection = Energy(pose, fk[current], obs, nullptr, 0.0, SelectionScale());
+      if (!*have_best || selection < best_selection) {
         *best = pose;
         *best_summary = run;
         *have_best = true;
+        best_selection = selection;
       }
       x = VectorFromPose(pose);
       // Keep the seed inside the box (the LM result may leave an anatomical range).
@@ -1030,6 +1074,7 @@ struct FrameFitter::Impl {
   }
 
   void ColdStartOn(const FrameObservation& obs, FrameFitSummary* s) {
+    best_selection = std::numeric_limits<double>::infinity();
     Pose best = pose;
     FrameFitSummary best_summary;
     bool have_best = false;
@@ -1180,14 +1225,15 @@ const FrameFitSummary& FrameFitter::ColdStart(const FrameObservation& observatio
 }
 
 double FrameFitter::DataTerms(const Pose& pose, const FrameObservation& observation,
-                              Eigen::MatrixXd* h, Eigen::VectorXd* g, FrameFitSummary* residuals) {
+                              Eigen::MatrixXd* h, Eigen::VectorXd* g, FrameFitSummary* residuals,
+                              double tukey_scale_m) {
   Impl& m = *impl_;
   // The spare FK buffer: fk[current] stays the fitter's own pose.
   FkResult& work = m.fk[1 - m.current];
   ForwardKinematics(*m.model, pose, &work);
-  const double energy = m.Energy(pose, work, observation, nullptr, 0.0);
+  const double energy = m.Energy(pose, work, observation, nullptr, 0.0, tukey_scale_m);
   if (h && g) {
-    m.BuildSystem(pose, work, observation, nullptr, 0.0);
+    m.BuildSystem(pose, work, observation, nullptr, 0.0, tukey_scale_m);
     *h = m.h;
     *g = m.g;
   }

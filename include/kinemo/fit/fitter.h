@@ -174,6 +174,29 @@ struct FitOptions {
   // joint (elbow, knee) is the outlier and its other bone happens to stay consistent, the
   // good end joint is dropped and the limb follows the outlier. Hence 0 (off).
   double cold_start_bone_check_m = 0.0;
+  // Cold start only: the candidates of the global stage (the starts, the limb restarts
+  // and, per limb, their limbs; the PSO rounds), each an LM minimum of the energy above,
+  // are compared by that energy with the IK loss replaced by Tukey's biweight of this
+  // scale (redescending: a joint farther than the scale from a candidate costs a constant,
+  // so a candidate gains nothing by bending a limb towards a far outlier, which under
+  // Cauchy's log(1 + r^2/a^2) it does; e.g. an ankle 48 cm off). LM itself still minimises
+  // the energy above (a redescending loss has no gradient from a start far from the body),
+  // so the result is a minimum of that energy; the loss only chooses the basin. 0: compare
+  // by the energy itself. 0.15 m from the noise model, not tuned: under the documented
+  // corruption (fit::CorruptionOptions) an inlier joint's residual is the 2 cm per axis
+  // noise (3.5 cm RMS in 3D; 99.9% of chi_3 x 2 cm is 8 cm) plus the bone stretch
+  // (sigma 5%, a few cm at the ends of the limbs), while the outliers are moved 20-50 cm;
+  // 0.15 m lies between (the same bound as cold_start_bone_check_m). For Kinect (joint
+  // noise 1-3 cm, Otte et al. 2016) it is 5x the upper end of the noise. Measured in
+  // docs/results/fit.md section 3 ("torso_limbs (Tukey selection 0.15 m)"): it LOWERS the
+  // right-basin rate (98.4% -> 98.0%). Where an end joint is a far outlier, the segment
+  // above it (forearm, shank) has no inlier observation: under Tukey every candidate pays
+  // the same constant for that joint, so the candidates tie on everything but that
+  // segment's small terms and the choice among them is arbitrary, while the minimum next
+  // to the truth (criterion (b)) sits where LM from the truth stopped. The redescending
+  // loss does not make such a frame identifiable; it only stops rewarding the outlier.
+  // Hence 0 (off) by default; kept as an option (and measured) rather than removed.
+  double cold_start_selection_scale_m = 0.0;
   // PSO budget of kLmPso / kPsoRootRotation per round (optim::PsoOptions for the rest:
   // Clerc-Kennedy constriction coefficients, seed fixed so runs are reproducible).
   int pso_swarm_size = 30;
@@ -194,6 +217,15 @@ struct FitOptions {
   // kJointLm: iteration limit and relative energy decrease at which it stops.
   int batch_max_iterations = 30;
   double batch_function_tolerance = 1e-6;
+  // kJointLm only: after the joint solve, a second one from its result with the IK loss
+  // replaced by Tukey's biweight of this scale (0: off). Graduated non-convexity (Blake &
+  // Zisserman 1987; Black & Rangarajan 1996): the convex-ish first solve (ik_loss) brings
+  // every frame into the right basin from the online pass, where a redescending loss is
+  // safe and removes what pull the outliers keep under Cauchy (influence ~ a^2/r, about
+  // 1 cm of equivalent residual for a 48 cm outlier at a = 7 cm). Scale as
+  // cold_start_selection_scale_m, argued there from the noise model (inliers: 2 cm per axis
+  // plus bone stretch; outliers: 20-50 cm), not tuned.
+  double batch_redescending_scale_m = 0.0;
   // kBlockCoordinateDescent: sweeps over all frames after the online pass.
   int batch_sweeps = 4;
   ModelSkeleton skeleton = ModelSkeleton::kAuto;
@@ -262,8 +294,11 @@ class FrameFitter {
   // its Gauss-Newton normal equations in the solver DoFs (num_dofs square, lower triangle
   // filled; resized as needed). `residuals` (optional) gets rms/median residual and the
   // visible joint count. The observation must have passed the checks of FitFrom (sizes).
+  // `tukey_scale_m` > 0: the IK loss is Tukey's biweight of that scale instead of ik_loss
+  // (the batch's redescending solve, FitOptions::batch_redescending_scale_m).
   double DataTerms(const Pose& pose, const FrameObservation& observation, Eigen::MatrixXd* h,
-                   Eigen::VectorXd* g, FrameFitSummary* residuals = nullptr);
+                   Eigen::VectorXd* g, FrameFitSummary* residuals = nullptr,
+                   double tukey_scale_m = 0.0);
 
   const Pose& pose() const;
   const FkResult& fk() const;
