@@ -171,6 +171,56 @@ TEST(FrameFitter, OutlierJointsAreDownWeightedByTheRobustLoss) {
   EXPECT_LT(Mpjpe(robust_p, clean), 0.5 * Mpjpe(plain_p, clean));
 }
 
+// Tukey's biweight as the IK loss (DataTerms' tukey_scale_m: the cold start's selection
+// loss, FitOptions::cold_start_selection_scale_m, and the batch's redescending solve,
+// FitOptions::batch_redescending_scale_m) is redescending: a wrist 40 or 80 cm off costs
+// the same constant a^2/3 and pulls the pose not at all, while under the default Cauchy
+// loss it costs more the farther it is and still pulls.
+TEST(FrameFitter, TukeyDataTermsCostAFarOutlierAConstantAndDoNotPullTowardsIt) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(61);
+  const Pose truth = testing::PlausiblePose(*model, 0.5, 0.3, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  int wrist = -1;
+  for (int j = 0; j < model->num_joints() && wrist < 0; ++j)
+    if (model->joint(j).core == CoreJoint::kLeftWrist) wrist = j;
+  ASSERT_GE(wrist, 0);
+  constexpr double kScaleM = 0.15;
+  const Eigen::Vector3d away = Eigen::Vector3d(0.3, 0.2, -0.1).normalized();
+  Eigen::Matrix3Xd near_outlier = clean, far_outlier = clean;
+  near_outlier.col(wrist) += 0.4 * away;
+  far_outlier.col(wrist) += 0.8 * away;
+  // The baseline: the same frame without the wrist (an outlier beyond the scale must
+  // count as a missing joint but for its constant cost).
+  Eigen::Matrix3Xd without = clean;
+  without.col(wrist).setConstant(std::nan(""));
+  FrameFitter fitter(model, FitOptions{});
+  Eigen::MatrixXd h_clean, h_near, h_far;
+  Eigen::VectorXd g_clean, g_near, g_far;
+  const double e_clean =
+      fitter.DataTerms(truth, {&without, nullptr, nullptr}, &h_clean, &g_clean, nullptr, kScaleM);
+  const double e_near =
+      fitter.DataTerms(truth, {&near_outlier, nullptr, nullptr}, &h_near, &g_near, nullptr, kScaleM);
+  const double e_far =
+      fitter.DataTerms(truth, {&far_outlier, nullptr, nullptr}, &h_far, &g_far, nullptr, kScaleM);
+  // E = 0.5 (w_IK sum rho + ...): the outlier adds 0.5 w_IK a^2/3 at any distance beyond a.
+  const double constant = 0.5 * FitOptions{}.ik_weight * kScaleM * kScaleM / 3.0;
+  EXPECT_NEAR(e_near - e_clean, constant, 1e-12);
+  EXPECT_NEAR(e_far - e_clean, constant, 1e-12);
+  EXPECT_LT((g_near - g_clean).norm(), 1e-12);
+  EXPECT_LT((g_far - g_clean).norm(), 1e-12);
+  EXPECT_LT((h_near - h_clean).norm(), 1e-12);
+  // The default loss (Cauchy) for contrast: the farther outlier costs more and pulls.
+  Eigen::MatrixXd h;
+  Eigen::VectorXd g_cauchy_clean, g_cauchy_near;
+  const double c_clean = fitter.DataTerms(truth, {&without, nullptr, nullptr}, &h, &g_cauchy_clean);
+  const double c_near =
+      fitter.DataTerms(truth, {&near_outlier, nullptr, nullptr}, &h, &g_cauchy_near);
+  const double c_far = fitter.DataTerms(truth, {&far_outlier, nullptr, nullptr}, nullptr, nullptr);
+  EXPECT_GT(c_far - c_clean, 1.2 * (c_near - c_clean));
+  EXPECT_GT((g_cauchy_near - g_cauchy_clean).norm(), 1e-4);
+}
+
 // The cold start's bone-length check (FitOptions::cold_start_bone_check_m, off by default)
 // must not fire on inlier data: under the documented noise (2 cm per axis) no bone
 // contradicts the model by 15 cm, so the cold start is the same with and without it.
@@ -378,6 +428,14 @@ TEST(FitOptions, InvalidOptionsAreRejectedWithTheFieldName) {
   EXPECT_EQ(BatchSolverFromString("block_descent"), BatchSolver::kBlockCoordinateDescent);
   EXPECT_THAT([] { BatchSolverFromString("ceres"); },
               ::testing::ThrowsMessage<InvalidArgument>(HasSubstr("joint_lm")));
+  o = FitOptions{};
+  o.cold_start_selection_scale_m = -0.1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("cold_start_selection_scale_m"));
+  o = FitOptions{};
+  o.batch_redescending_scale_m = std::nan("");
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("batch_redescending_scale_m"));
   FitOptions bad;
   bad.acceleration_weight = -1;
   error.clear();
@@ -483,6 +541,42 @@ TEST(FitMotion, JointBatchSolveLowersTheRecordingEnergyAndTheError) {
   // better after the joint solve than after the online pass.
   EXPECT_LT(MeanDistance(joint.fitted, Eigen::Matrix3Xd(joint.fitted.frame(15))),
             MeanDistance(online.fitted, Eigen::Matrix3Xd(online.fitted.frame(15))));
+}
+
+// The batch's redescending second solve (FitOptions::batch_redescending_scale_m): a
+// still pose seen exactly but for one wrist moved 40 cm in one frame (the documented
+// corruption's outliers are 20-50 cm). Under the Cauchy loss alone the outlier still pulls
+// that frame's arm towards it; the Tukey solve must drop the pull (zero weight beyond its
+// scale), so the wrist ends up nearer the truth.
+TEST(FitMotion, RedescendingBatchSolveDoesNotFollowAFarOutlier) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(62);
+  const Pose base = testing::PlausiblePose(*model, 0.3, 0.2, &rng);
+  const Eigen::Matrix3Xd truth = testing::Positions(*model, base);
+  int wrist = -1;
+  for (int j = 0; j < model->num_joints() && wrist < 0; ++j)
+    if (model->joint(j).core == CoreJoint::kRightWrist) wrist = j;
+  ASSERT_GE(wrist, 0);
+  constexpr int kFrames = 21, kOutlierFrame = 10;
+  Motion observed(model->layout_ptr(), 30);
+  for (int f = 0; f < kFrames; ++f) {
+    Eigen::Matrix3Xd p = truth;
+    if (f == kOutlierFrame) p.col(wrist) += 0.4 * Eigen::Vector3d(0.6, 0.0, 0.8);
+    observed.AppendFrame(p);
+  }
+  FitOptions cauchy;
+  cauchy.mode = FitMode::kBatch;
+  FitOptions tukey = cauchy;
+  tukey.batch_redescending_scale_m = 0.15;
+  const FitResult a = FitMotion(observed, cauchy);
+  const FitResult b = FitMotion(observed, tukey);
+  const double pulled = (a.fitted.position(kOutlierFrame, wrist) - truth.col(wrist)).norm();
+  const double kept = (b.fitted.position(kOutlierFrame, wrist) - truth.col(wrist)).norm();
+  std::printf("wrist error at the outlier frame: Cauchy batch %.2f mm, with the Tukey solve %.2f mm\n",
+              pulled * 1e3, kept * 1e3);
+  EXPECT_GT(b.batch_iterations, a.batch_iterations);
+  EXPECT_LT(kept, 0.5 * pulled);
+  EXPECT_LT(kept, 0.002);
 }
 
 TEST(FitMotion, JointBatchSolveAgreesWithConvergedBlockDescent) {
