@@ -283,7 +283,19 @@ void ColdStartSection(const std::vector<Motion>& truths, const std::vector<Motio
             "did its job (found a deeper minimum) but the energy of this one frame prefers a "
             "wrong pose (typically an outlier or a missing joint on the limb; see the failure "
             "table), which no global search of that energy can fix; the tracking fit avoids "
-            "it by its smoothness term.\n\n",
+            "it by its smoothness term.\n\n"
+            "Redescending loss (row \"Tukey selection\"; FitOptions::cold_start_selection_scale_m, "
+            "off by default): the candidates of the global stage compared by the single-frame "
+            "energy with Tukey's biweight as the IK loss, so that following a far outlier gains "
+            "nothing. The failure table gives both energy ratios. Where the Tukey ratio is < 1 "
+            "the wrong pose is preferred by the redescending loss as well: typically an outlier "
+            "end joint that the limb can reach while its other joints stay fitted (an ankle "
+            "48 cm off but about a shank length from the knee), which in a single frame is "
+            "indistinguishable from a true observation. Where it is > 1 the right basin was "
+            "not among the candidates. Where an end joint is a far outlier, every candidate "
+            "pays the same constant for it, so the segment above it is not determined by the "
+            "frame and the choice among candidates is arbitrary, which costs more frames than "
+            "it gains.\n\n",
             frames_per_yaw, kColdStartMarginM * 1e3, kColdStartMarginM * 1e3,
             kColdStartMarginM * 1e3);
   // The cases and their reference minima do not depend on the strategy: built once.
@@ -603,7 +615,13 @@ int RunExperiment(const ExperimentArgs& args) {
   }
   md << "Target: MPJPE of the fit <= 0.35 x raw. Batch rows: median frame time is that of the "
         "online pass plus the frame's share of the batch refinement (block descent) or the "
-        "online pass only (joint LM, whose time is per recording, not per frame).\n\n";
+        "online pass only (joint LM, whose time is per recording, not per frame). The Tukey "
+        "row (FitOptions::batch_redescending_scale_m, off by default): a second joint solve "
+        "from the first one's result with Tukey's redescending biweight as the IK loss, scale "
+        "argued from the noise model in fitter.h; it removes the outliers' remaining pull "
+        "(tests/fit: a wrist 40 cm off in one frame) but down-weights the larger inlier "
+        "residuals too (bone stretch at the limb ends), and on the tuning clip it is worse "
+        "(section 2), so it stays off.\n\n";
 
   // ---- 2. Weights ----
   md << "## 2. Weights: the experiment behind the defaults\n\n"
