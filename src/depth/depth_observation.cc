@@ -84,4 +84,28 @@ std::optional<double> DepthImageObservation::MeasuredDepth(const Eigen::Vector2d
   return samples[begin + (end - begin) / 2] + options_.centre_offset_m;
 }
 
+std::optional<fit::DepthTarget> DepthImageObservation::JointDepth(int joint, const Eigen::Vector2d& pixel) const {
+  const bool known = joint >= 0 && joint < static_cast<int>(joints_.size());
+  if (known && joints_[joint].use == JointDepthPrior::Use::kNone) return std::nullopt;
+  const auto measured = MeasuredDepth(pixel);
+  if (!measured) return std::nullopt;
+  fit::DepthTarget target;
+  target.surface_m = *measured;
+  if (known) {
+    // centre_offset_m of the options is a whole-image offset for the fit's one-offset
+    // reading; with per-joint offsets it is not added again.
+    target.surface_m -= options_.centre_offset_m;
+    target.centre_offset_m = joints_[joint].centre_offset_m;
+    target.behind_only = joints_[joint].use == JointDepthPrior::Use::kBehind;
+  }
+  return target;
+}
+
+void DepthImageObservation::SetJoints(std::vector<JointDepthPrior> joints) {
+  for (const auto& j : joints)
+    if (!(j.centre_offset_m >= 0.0 && j.centre_offset_m < 0.5))
+      throw InvalidArgument("DepthImageObservation::SetJoints: offsets must be in [0, 0.5) m");
+  joints_ = std::move(joints);
+}
+
 }  // namespace kinemo::depth

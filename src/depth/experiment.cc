@@ -2,6 +2,7 @@
 // motion (protocol in the report this writes, docs/results/depth.md).
 #include "kinemo/depth/experiment.h"
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -25,31 +26,56 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-// Mean of the core joints' surface-to-centre radii (lifting.cc table): what the fit's E_d
-// expects between the measured surface and a joint centre.
-constexpr double kDepthSurfaceOffsetM = 0.05;
+// How a core joint was lifted in one frame, for the error split by lifting status.
+int StatusClass(const std::vector<LiftStatus>* status, const SkeletonLayout& layout, int core) {
+  const auto& source = layout.core(static_cast<CoreJoint>(core));
+  if (!status || !source.available() || source.is_midpoint()) return kStatusClassOther;
+  const LiftStatus s = (*status)[source.joint_a];
+  if (LiftedFromOwnDepth(s)) return kStatusClassOwnDepth;
+  if (s == LiftStatus::kOccluded || s == LiftStatus::kOccludedEstimated) return kStatusClassOccluded;
+  return kStatusClassOther;
+}
 
 struct Accumulator {
   std::vector<double> sum = std::vector<double>(kNumCoreJoints, 0.0);
   std::vector<long> count = std::vector<long>(kNumCoreJoints, 0);
   long truth = 0;
+  // By lifting status class: error sum, estimates, ground-truth joints, and the signed
+  // error along the camera's viewing ray (+ = too far from the camera).
+  std::array<double, kStatusClasses> class_sum{}, class_along_ray{};
+  std::array<long, kStatusClasses> class_count{}, class_truth{};
 
-  void Add(const Motion& truth_motion, const Motion* estimate) {
+  // `status`: the lifter's per-frame status (RecordingLiftSummary::status) or null;
+  // `camera_world`: the depth camera's centre in the world frame.
+  void Add(const Motion& truth_motion, const Motion* estimate,
+           const std::vector<std::vector<LiftStatus>>* status = nullptr,
+           const Eigen::Vector3d& camera_world = Eigen::Vector3d::Zero()) {
     for (int f = 0; f < truth_motion.num_frames(); ++f)
       for (int c = 0; c < kNumCoreJoints; ++c) {
         const auto t = truth_motion.CorePosition(f, static_cast<CoreJoint>(c));
         if (!t) continue;
+        const int k = StatusClass(status && f < static_cast<int>(status->size()) ? &(*status)[f] : nullptr,
+                                  truth_motion.layout(), c);
         ++truth;
+        ++class_truth[k];
         if (!estimate || f >= estimate->num_frames()) continue;
         const auto e = estimate->CorePosition(f, static_cast<CoreJoint>(c));
         if (!e) continue;
-        sum[c] += (*t - *e).norm();
+        const double error = (*t - *e).norm();
+        sum[c] += error;
         ++count[c];
+        class_sum[k] += error;
+        class_along_ray[k] += (*e - *t).dot((*t - camera_world).normalized());
+        ++class_count[k];
       }
   }
   void Add(const Accumulator& o) {
     for (int c = 0; c < kNumCoreJoints; ++c) sum[c] += o.sum[c], count[c] += o.count[c];
     truth += o.truth;
+    for (int k = 0; k < kStatusClasses; ++k) {
+      class_sum[k] += o.class_sum[k], class_along_ray[k] += o.class_along_ray[k];
+      class_count[k] += o.class_count[k], class_truth[k] += o.class_truth[k];
+    }
   }
   MethodError Result() const {
     MethodError r;
@@ -64,6 +90,12 @@ struct Accumulator {
     r.samples = n;
     r.mpjpe_m = n > 0 ? total / n : kNaN;
     r.coverage = truth > 0 ? static_cast<double>(n) / truth : 0.0;
+    for (int k = 0; k < kStatusClasses; ++k) {
+      r.by_status[k].share = truth > 0 ? static_cast<double>(class_truth[k]) / truth : 0.0;
+      r.by_status[k].coverage = class_truth[k] > 0 ? static_cast<double>(class_count[k]) / class_truth[k] : 0.0;
+      r.by_status[k].mpjpe_m = class_count[k] > 0 ? class_sum[k] / class_count[k] : kNaN;
+      r.by_status[k].along_ray_m = class_count[k] > 0 ? class_along_ray[k] / class_count[k] : kNaN;
+    }
     return r;
   }
 };
@@ -176,37 +208,41 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
       const Recording recording = Recording::Open(dir);
 
       auto t0 = std::chrono::steady_clock::now();
-      const Motion lifted = LiftRecording(recording);
+      RecordingLiftSummary lift_summary;
+      const Motion lifted = LiftRecording(recording, {}, &lift_summary);
       acc.lift_s += Seconds(t0);
+      const auto* status = &lift_summary.status;
+      const Eigen::Vector3d camera_world = recording.info().calibration.camera_to_world.translation_m;
       RecordingLiftOptions naive;
       naive.lift = naive_options;
       const Motion naive_motion = LiftRecording(recording, naive);
-      acc.naive.Add(truth, &naive_motion);
-      acc.lifted.Add(truth, &lifted);
+      acc.naive.Add(truth, &naive_motion, status, camera_world);
+      acc.lifted.Add(truth, &lifted, status, camera_world);
       if (options.fit) {
+        // The fit options `kinemo fit RECORDING_DIR` uses (FitRecording), without and with E_d.
+        const RecordingFitOptions recording_fit;
+        fit::FitOptions fit_options;
+        fit_options.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
+        fit_options = LiftedFitOptions(fit_options, recording_fit);
         t0 = std::chrono::steady_clock::now();
         try {
-          fit::FitOptions no_depth;
-          no_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
-          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(no_depth));
+          fit::FitResult fitted = fit::FitMotion(lifted, fit_options);
           DropUnobservedJoints(lifted, &fitted.fitted);
-          acc.fitted.Add(truth, &fitted.fitted);
+          acc.fitted.Add(truth, &fitted.fitted, status, camera_world);
         } catch (const Error& e) {
-          acc.fitted.Add(truth, nullptr);
+          acc.fitted.Add(truth, nullptr, status, camera_world);
           if (progress) progress(fmt::format("fit failed on {}: {}", result.recordings[ri], e.what()));
         }
         acc.fit_s += Seconds(t0);
-        const RecordingDepthObservations observations = LoadDepthObservations(recording);
+        const RecordingDepthObservations observations = LoadDepthObservations(
+            recording, recording_fit.observation, recording_fit.joint_depth_targets ? status : nullptr);
         t0 = std::chrono::steady_clock::now();
         try {
-          fit::FitOptions with_depth;
-          with_depth.depth_surface_offset_m = kDepthSurfaceOffsetM;
-          with_depth.mode = options.batch_fit ? fit::FitMode::kBatch : fit::FitMode::kOnline;
-          fit::FitResult fitted = fit::FitMotion(lifted, LiftedFitOptions(with_depth), &observations.pointers);
+          fit::FitResult fitted = fit::FitMotion(lifted, fit_options, &observations.pointers);
           DropUnobservedJoints(lifted, &fitted.fitted);
-          acc.fitted_depth.Add(truth, &fitted.fitted);
+          acc.fitted_depth.Add(truth, &fitted.fitted, status, camera_world);
         } catch (const Error& e) {
-          acc.fitted_depth.Add(truth, nullptr);
+          acc.fitted_depth.Add(truth, nullptr, status, camera_world);
           if (progress) progress(fmt::format("fit with E_d failed on {}: {}", result.recordings[ri], e.what()));
         }
         acc.fit_depth_s += Seconds(t0);
@@ -347,8 +383,9 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "the fit is `fit::FitMotion` with default options except the mode and bone lengths from joints with "
         "lifted confidence >= 0.3, bones never confidently seen bridged instead of refusing the recording "
         "(`LiftedFitOptions`, as `kinemo fit RECORDING_DIR`; joints never lifted in a recording are dropped from "
-        "its fit), once without and once with E_d (`DepthImageObservation` on the recording's depth images, "
-        "`depth_surface_offset_m` = 0.05). Occluded keypoints (detector confidence < 0.4) are lifted at their "
+        "its fit), once without and once with E_d (`DepthImageObservation` on the recording's depth images with "
+        "per-joint targets, `RecordingFitOptions::joint_depth_targets`: each joint's own surface-to-centre offset, "
+        "two-sided for joints lifted from their own depth, behind-only for the others). Occluded keypoints (detector confidence < 0.4) are lifted at their "
         "skeleton neighbours' depth (docs/DEPTH.md, Lifting step 7).\n";
   md += "- Metric: mean per-joint position error (MPJPE) over the 16 core joints vs the motion's joint centres, "
         "in the motion's world frame, over the joints the method produced; the percentage in brackets is the "
@@ -387,6 +424,25 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
   for (int c = 0; c < kNumCoreJoints; ++c)
     md += fmt::format("| {} | {} | {} | {} | {} |\n", ToString(static_cast<CoreJoint>(c)), Mm(b.naive.per_joint_m[c]),
                       Mm(b.lifted.per_joint_m[c]), Mm(b.fitted.per_joint_m[c]), Mm(b.fitted_depth.per_joint_m[c]));
+  md += "\n## Error by lifting status in the target band\n\n"
+        "Ground-truth joints split by what the lifter did with them: lifted from the depth at their own pixel "
+        "(`lifted`, `lifted_filled`), occluded (`occluded_estimated` from neighbours, or `occluded` and left "
+        "missing), and the rest (not detected, outside the image, no depth, background only). MPJPE in mm "
+        "(share of the class's joints produced); \"along ray\": mean signed error along the camera's viewing "
+        "ray in mm, + = too far from the camera.\n\n"
+        "| joints | share | lifter | along ray | lifter + fit | along ray | lifter + fit + E_d | along ray |\n"
+        "|---|---|---|---|---|---|---|---|\n";
+  const char* class_names[kStatusClasses] = {"lifted from own depth", "occluded", "other (missing in lifting)"};
+  for (int k = 0; k < kStatusClasses; ++k) {
+    auto cell = [&](const MethodError& e) {
+      const auto& c = e.by_status[k];
+      return std::isfinite(c.mpjpe_m) ? fmt::format("{} ({:.0f}%) | {:+.1f}", Mm(c.mpjpe_m), 100.0 * c.coverage,
+                                                    1e3 * c.along_ray_m)
+                                      : std::string("- | -");
+    };
+    md += fmt::format("| {} | {:.1f}% | {} | {} | {} |\n", class_names[k], 100.0 * b.lifted.by_status[k].share,
+                      cell(b.lifted), cell(b.fitted), cell(b.fitted_depth));
+  }
   md += fmt::format("\nTiming in the band (this machine, shared with other jobs): lifting incl. reading the PNG "
                     "and keypoint JSON {:.0f} us/frame; fit {:.2f} ms/frame, with E_d {:.2f} ms/frame. The lifting "
                     "kernel alone is measured by `bench/depth_benchmark`.\n\n",

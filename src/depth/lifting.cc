@@ -79,6 +79,10 @@ bool LiftOptions::IsValid(std::string* error) const {
   return true;
 }
 
+bool LiftedFromOwnDepth(LiftStatus status) {
+  return status == LiftStatus::kLifted || status == LiftStatus::kLiftedFilled;
+}
+
 std::string_view ToString(LiftStatus status) {
   switch (status) {
     case LiftStatus::kLifted: return "lifted";
@@ -355,6 +359,7 @@ WorldLiftedFrame LiftFrameToWorld(const KeypointLifter& lifter, const CameraCali
   WorldLiftedFrame frame;
   frame.positions = Eigen::Matrix3Xd::Constant(3, lifted.points.cols(), kNaN);
   frame.confidences = lifted.confidences;
+  frame.status = lifted.status;
   for (int j = 0; j < lifted.points.cols(); ++j)
     if (lifted.confidences[j] > 0.0) frame.positions.col(j) = world_T_camera * Eigen::Vector3d(lifted.points.col(j));
   return frame;
@@ -378,6 +383,7 @@ Motion LiftRecording(const Recording& recording, const RecordingLiftOptions& opt
     const WorldLiftedFrame lifted =
         LiftFrameToWorld(lifter, info.calibration, recording.ReadDepth(f), keypoints, &local.keypoints);
     motion.AppendFrame(lifted.positions, lifted.confidences, f / info.rate_hz);
+    local.status.push_back(lifted.status);
   }
   local.frames = recording.num_frames();
   local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -6,14 +6,36 @@
 
 namespace kinemo::depth {
 
-RecordingDepthObservations LoadDepthObservations(const Recording& recording, const DepthObservationOptions& options) {
+std::vector<JointDepthPrior> JointDepthPriors(const std::vector<double>& offsets_m,
+                                              const std::vector<LiftStatus>& status) {
+  if (offsets_m.size() != status.size())
+    throw InvalidArgument(fmt::format("JointDepthPriors: {} offsets for {} joints", offsets_m.size(), status.size()));
+  std::vector<JointDepthPrior> priors(status.size());
+  for (std::size_t j = 0; j < status.size(); ++j) {
+    priors[j].centre_offset_m = offsets_m[j];
+    const bool occluded = status[j] == LiftStatus::kOccluded || status[j] == LiftStatus::kOccludedEstimated;
+    priors[j].use = LiftedFromOwnDepth(status[j]) ? JointDepthPrior::Use::kOwnSurface
+                    : occluded                    ? JointDepthPrior::Use::kBehind
+                                                  : JointDepthPrior::Use::kNone;
+  }
+  return priors;
+}
+
+RecordingDepthObservations LoadDepthObservations(const Recording& recording, const DepthObservationOptions& options,
+                                                 const std::vector<std::vector<LiftStatus>>* status) {
+  if (status && static_cast<int>(status->size()) != recording.num_frames())
+    throw InvalidArgument(fmt::format("LoadDepthObservations: lift status for {} frames, the recording has {}",
+                                      status->size(), recording.num_frames()));
   RecordingDepthObservations result;
   const auto& calibration = recording.info().calibration;
+  const std::vector<double> offsets =
+      status ? SurfaceToCentreOffsets(*recording.info().layout) : std::vector<double>{};
   result.owned.reserve(recording.num_frames());
   for (int f = 0; f < recording.num_frames(); ++f) {
     result.owned.push_back(std::make_unique<DepthImageObservation>(
         calibration.depth_camera, calibration.camera_to_world,
         std::make_shared<const DepthImage>(recording.ReadDepth(f)), options));
+    if (status) result.owned.back()->SetJoints(JointDepthPriors(offsets, (*status)[f]));
     result.pointers.push_back(result.owned.back().get());
   }
   return result;
@@ -22,6 +44,7 @@ RecordingDepthObservations LoadDepthObservations(const Recording& recording, con
 fit::FitOptions LiftedFitOptions(fit::FitOptions fit_options, const RecordingFitOptions& options) {
   fit_options.model.min_confidence = options.bone_length_min_confidence;
   fit_options.model.estimate_unseen_bones = options.estimate_unseen_bones;
+  if (fit_options.depth_surface_offset_m == 0.0) fit_options.depth_surface_offset_m = options.depth_surface_offset_m;
   return fit_options;
 }
 
@@ -44,8 +67,8 @@ RecordingFitResult FitRecording(const Recording& recording, fit::FitOptions fit_
   if (!options.use_depth_term) {
     result.fit = fit::FitMotion(result.lifted, fit_options);
   } else {
-    if (fit_options.depth_surface_offset_m == 0.0) fit_options.depth_surface_offset_m = options.depth_surface_offset_m;
-    const RecordingDepthObservations observations = LoadDepthObservations(recording, options.observation);
+    const RecordingDepthObservations observations = LoadDepthObservations(
+        recording, options.observation, options.joint_depth_targets ? &result.lift_summary.status : nullptr);
     result.fit = fit::FitMotion(result.lifted, fit_options, &observations.pointers);
   }
   if (options.drop_unobserved_joints) DropUnobservedJoints(result.lifted, &result.fit.fitted);

@@ -472,8 +472,11 @@ SimulatedCapture SimulateAndLift(const Motion& motion, const Condition& conditio
   so.seed = seed;
   depth::DepthCameraSimulator simulator(motion, so);
   const depth::CameraCalibration& calibration = simulator.calibration();
-  const depth::KeypointLifter lifter(depth::LiftOptions{},
-                                     depth::SurfaceToCentreOffsets(motion.layout()));
+  // As `kinemo experiment depth` and `kinemo fit RECORDING_DIR`: the layout's tree lets the
+  // lifter estimate occluded joints from their neighbours, and E_d gets per-joint targets
+  // from the lift status (depth::JointDepthPriors).
+  const depth::KeypointLifter lifter(depth::LiftOptions{}, motion.layout());
+  const std::vector<double> offsets = depth::SurfaceToCentreOffsets(motion.layout());
   SimulatedCapture out{Motion(motion.layout_ptr(), motion.rate_hz()), {}};
   out.lifted.metadata = motion.metadata;
   for (int f = 0; f < motion.num_frames(); ++f) {
@@ -484,6 +487,8 @@ SimulatedCapture SimulateAndLift(const Motion& motion, const Condition& conditio
     out.lifted.AppendFrame(lifted.positions, lifted.confidences, motion.time_s(f));
     out.depth.push_back(std::make_shared<depth::DepthImageObservation>(
         calibration.depth_camera, calibration.camera_to_world, image));
+    if (depth::RecordingFitOptions{}.joint_depth_targets)
+      out.depth.back()->SetJoints(depth::JointDepthPriors(offsets, lifted.status));
   }
   return out;
 }

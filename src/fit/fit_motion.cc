@@ -369,6 +369,18 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
     case ModelSkeleton::kCore16: use_input = false; break;
   }
   const Motion model_motion = use_input ? motion : CoreMotionForFit(motion);
+  // E_d's per-joint targets are indexed in the input layout (DepthObservation::JointDepth):
+  // the core-16 model's joint c is the input's source of core joint c, or none (-1) for a
+  // midpoint or a spine built between pelvis and neck.
+  std::vector<int> depth_joints;
+  if (!use_input) {
+    depth_joints.assign(kNumCoreJoints, -1);
+    for (int c = 0; c < kNumCoreJoints; ++c) {
+      const CoreJointSource& source = input_layout.core(static_cast<CoreJoint>(c));
+      if (source.available() && !source.is_midpoint()) depth_joints[c] = source.joint_a;
+    }
+  }
+  const std::vector<int>* depth_joint_map = use_input ? nullptr : &depth_joints;
   FitResult result;
   result.model = std::make_shared<const KinematicModel>(
       BuildKinematicModel(model_motion, options.model, &result.model_summary));
@@ -387,7 +399,7 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
     result.frames.assign(frames, FrameFitSummary{});
     result.cold_starts = 0;
     for (int f = 0; f < frames; ++f) {
-      FrameObservation obs{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr};
+      FrameObservation obs{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr, depth_joint_map};
       const FrameFitSummary& s = fitter.FitNext(obs);
       result.frames[f] = s;
       ok[f] = s.fitted();
@@ -415,7 +427,7 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
     const auto batch_start = std::chrono::steady_clock::now();
     std::vector<FrameObservation> obs(frames);
     for (int f = 0; f < frames; ++f)
-      obs[f] = FrameObservation{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr};
+      obs[f] = FrameObservation{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr, depth_joint_map};
     JointBatchSolver solver(model, options, &fitter, obs, ok);
     solver.Solve(&result.poses, &result);
     for (int f = 0; f < frames; ++f) {
@@ -442,7 +454,7 @@ FitResult FitMotion(const Motion& motion, const FitOptions& options,
           target = result.poses[has_prev ? f - 1 : f + 1];
           scale = 1.0;
         }
-        FrameObservation obs{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr};
+        FrameObservation obs{&observed[f], &confidences[f], depth ? (*depth)[f] : nullptr, depth_joint_map};
         const FrameFitSummary& s =
             fitter.FitFrom(result.poses[f], obs, scale > 0 ? &target : nullptr, scale);
         if (!s.fitted()) continue;

@@ -334,16 +334,25 @@ struct FrameFitter::Impl {
     return obs.confidences ? std::min(1.0, (*obs.confidences)[j]) : 1.0;
   }
 
-  // Depth residual of joint j at its fitted position; false when E_d does not apply.
-  bool DepthResidual(const FrameObservation& obs, const Eigen::Vector3d& p, double* residual,
+  // Depth residual of joint j at its fitted position p; false when E_d does not apply: a
+  // two-sided target needs an observed joint (as E_IK), a behind-only one (an occluded or
+  // unmeasured joint: it must not come in front of the surface at its pixel) applies to
+  // every joint and is 0 when the joint is behind it. Residuals beyond the gate are
+  // background or another body part, not evidence.
+  bool DepthResidual(const FrameObservation& obs, int j, const Eigen::Vector3d& p, double* residual,
                      Eigen::Matrix3d* jacobian) const {
     Eigen::Vector2d pixel;
     double depth = 0.0;
     if (!obs.depth->Project(p, &pixel, &depth, jacobian)) return false;
-    const auto measured = obs.depth->MeasuredDepth(pixel);
-    if (!measured || !std::isfinite(*measured)) return false;
-    const double r = depth - (*measured + options.depth_surface_offset_m);
+    const int joint = obs.depth_joints ? (*obs.depth_joints)[j] : j;
+    const auto target = obs.depth->JointDepth(joint, pixel);
+    if (!target || !std::isfinite(target->surface_m)) return false;
+    if (!target->behind_only && !Visible(obs, j)) return false;
+    const double offset =
+        std::isfinite(target->centre_offset_m) ? target->centre_offset_m : options.depth_surface_offset_m;
+    double r = depth - (target->surface_m + offset);
     if (!std::isfinite(r) || std::abs(r) > options.depth_gate_m) return false;
+    if (target->behind_only) r = std::min(r, 0.0);
     *residual = r;
     return true;
   }
@@ -359,11 +368,12 @@ struct FrameFitter::Impl {
       double rho = 0.0, rho_d = 0.0;
       optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, s, &rho, &rho_d);
       ik += Confidence(obs, j) * rho;
-      if (obs.depth && options.depth_weight > 0) {
-        double r = 0.0;
-        if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
-      }
     }
+    if (obs.depth && options.depth_weight > 0)
+      for (int j = 0; j < joints; ++j) {
+        double r = 0.0;
+        if (DepthResidual(obs, j, f.position[j], &r, nullptr)) depth += r * r;
+      }
     double limits = 0.0, prior = 0.0, smooth = 0.0;
     for (int k = 0; k < model->num_angles(); ++k) {
       const AngleDof& dof = model->angle(k);
@@ -395,14 +405,16 @@ struct FrameFitter::Impl {
     const int joints = model->num_joints();
     const int root = model->order().front();
     for (int j = 0; j < joints; ++j) {
-      if (!Visible(obs, j)) continue;
-      const Eigen::Vector3d r = f.position[j] - obs.positions->col(j);
-      double rho = 0.0, rho_d = 0.0;
-      optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, r.squaredNorm(), &rho, &rho_d);
-      const double w = options.ik_weight * Confidence(obs, j) * rho_d;
+      const Eigen::Vector3d& p = f.position[j];
+      const bool visible = Visible(obs, j);
+      double dr = 0.0;
+      Eigen::Matrix3d jac;
+      // A behind-only depth target the joint satisfies has residual 0: no gradient, no curvature.
+      const bool has_depth = obs.depth && options.depth_weight > 0 && DepthResidual(obs, j, p, &dr, &jac) &&
+                             dr != 0.0;
+      if (!visible && !has_depth) continue;
       const auto& list = dofs_of_joint[j];
       const int k = static_cast<int>(list.size());
-      const Eigen::Vector3d& p = f.position[j];
       const Eigen::Vector3d from_root = p - f.position[root];
       for (int i = 0; i < k; ++i) {
         const int d = list[i];
@@ -410,21 +422,23 @@ struct FrameFitter::Impl {
         else if (d < 6) columns[i] = f.dof_axis[d].cross(from_root);
         else columns[i] = f.dof_axis[d].cross(p - f.position[model->angle_joint(d - 6)]);
       }
-      for (int i = 0; i < k; ++i) {
-        const Eigen::Vector3d wc = w * columns[i];
-        g[list[i]] += wc.dot(r);
-        for (int l = 0; l <= i; ++l) h(list[i], list[l]) += wc.dot(columns[l]);
+      if (visible) {
+        const Eigen::Vector3d r = p - obs.positions->col(j);
+        double rho = 0.0, rho_d = 0.0;
+        optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m, r.squaredNorm(), &rho, &rho_d);
+        const double w = options.ik_weight * Confidence(obs, j) * rho_d;
+        for (int i = 0; i < k; ++i) {
+          const Eigen::Vector3d wc = w * columns[i];
+          g[list[i]] += wc.dot(r);
+          for (int l = 0; l <= i; ++l) h(list[i], list[l]) += wc.dot(columns[l]);
+        }
       }
-      if (obs.depth && options.depth_weight > 0) {
-        double dr = 0.0;
-        Eigen::Matrix3d jac;
-        if (DepthResidual(obs, p, &dr, &jac)) {
-          const Eigen::RowVector3d row = options.depth_weight * jac.row(2);
-          for (int i = 0; i < k; ++i) {
-            const double ji = jac.row(2).dot(columns[i]);
-            g[list[i]] += options.depth_weight * ji * dr;
-            for (int l = 0; l <= i; ++l) h(list[i], list[l]) += ji * row.dot(columns[l]);
-          }
+      if (has_depth) {
+        const Eigen::RowVector3d row = options.depth_weight * jac.row(2);
+        for (int i = 0; i < k; ++i) {
+          const double ji = jac.row(2).dot(columns[i]);
+          g[list[i]] += options.depth_weight * ji * dr;
+          for (int l = 0; l <= i; ++l) h(list[i], list[l]) += ji * row.dot(columns[l]);
         }
       }
     }
@@ -668,11 +682,12 @@ struct FrameFitter::Impl {
       optim::EvaluateLoss(options.ik_loss, options.ik_loss_scale_m,
                           (f.position[j] - obs.positions->col(j)).squaredNorm(), &rho, &rho_d);
       ik += Confidence(obs, j) * rho;
-      if (obs.depth && options.depth_weight > 0) {
-        double r = 0.0;
-        if (DepthResidual(obs, f.position[j], &r, nullptr)) depth += r * r;
-      }
     }
+    if (obs.depth && options.depth_weight > 0)
+      for (int j : limb.joints) {
+        double r = 0.0;
+        if (DepthResidual(obs, j, f.position[j], &r, nullptr)) depth += r * r;
+      }
     for (int k : limb.angles) {
       limits += LimitExcess(model->angle(k), x.angles[k]);
       prior += x.angles[k] * x.angles[k];

@@ -262,6 +262,49 @@ TEST(DepthImageObservation, MeasuredDepthIsTheFrontSurfacePlusTheCentreOffset) {
                            InvalidArgument, "must match the camera");
 }
 
+TEST(DepthImageObservation, JointDepthUsesEachJointsOffsetAndLiftStatus) {
+  auto image = std::make_shared<DepthImage>(Scene());
+  DepthObservationOptions options;
+  options.centre_offset_m = 0.04;  // the one-offset reading; not added to per-joint targets
+  DepthImageObservation observation(SceneCamera(), RigidTransform{}, image, options);
+  // Without per-joint priors: the fit's default (two-sided, the fit's own offset).
+  auto plain = observation.JointDepth(0, {250, 200});
+  ASSERT_TRUE(plain.has_value());
+  EXPECT_NEAR(plain->surface_m, kBodyM + 0.04, 1e-6);
+  EXPECT_TRUE(std::isnan(plain->centre_offset_m));
+  EXPECT_FALSE(plain->behind_only);
+
+  const std::vector<LiftStatus> status = {LiftStatus::kLifted, LiftStatus::kOccludedEstimated,
+                                          LiftStatus::kOutsideImage, LiftStatus::kLiftedFilled,
+                                          LiftStatus::kOccluded};
+  const std::vector<JointDepthPrior> priors = JointDepthPriors({0.12, 0.04, 0.03, 0.025, 0.05}, status);
+  ASSERT_EQ(priors.size(), 5u);
+  EXPECT_EQ(priors[0].use, JointDepthPrior::Use::kOwnSurface);
+  EXPECT_EQ(priors[1].use, JointDepthPrior::Use::kBehind);
+  EXPECT_EQ(priors[2].use, JointDepthPrior::Use::kNone);
+  EXPECT_EQ(priors[3].use, JointDepthPrior::Use::kOwnSurface);
+  EXPECT_EQ(priors[4].use, JointDepthPrior::Use::kBehind);
+  observation.SetJoints(priors);
+  const auto own = observation.JointDepth(0, {250, 200});
+  ASSERT_TRUE(own.has_value());
+  EXPECT_NEAR(own->surface_m, kBodyM, 1e-6);
+  EXPECT_DOUBLE_EQ(own->centre_offset_m, 0.12);
+  EXPECT_FALSE(own->behind_only);
+  const auto occluded = observation.JointDepth(1, {250, 200});
+  ASSERT_TRUE(occluded.has_value());
+  EXPECT_DOUBLE_EQ(occluded->centre_offset_m, 0.04);
+  EXPECT_TRUE(occluded->behind_only);
+  EXPECT_FALSE(observation.JointDepth(2, {250, 200}).has_value()) << "nothing known about an out-of-view joint";
+  EXPECT_FALSE(observation.JointDepth(0, {-5, 200}).has_value());
+  // A joint index the priors do not cover (a midpoint core joint: -1) keeps the default.
+  const auto other = observation.JointDepth(-1, {250, 200});
+  ASSERT_TRUE(other.has_value());
+  EXPECT_TRUE(std::isnan(other->centre_offset_m));
+  KINEMO_EXPECT_THROW_WITH(JointDepthPriors({0.1}, status), InvalidArgument, "1 offsets for 5 joints");
+  KINEMO_EXPECT_THROW_WITH(observation.SetJoints({JointDepthPrior{0.7, JointDepthPrior::Use::kOwnSurface}}),
+                           InvalidArgument, "offsets must be in");
+}
+
 }  // namespace
 }  // namespace kinemo::depth
 

@@ -314,6 +314,63 @@ TEST(FrameFitter, DepthTermCorrectsDepthErrorsOfTheObservations) {
   EXPECT_LT(error_with, 0.6 * error_without);
 }
 
+// A pinhole depth camera whose E_d target for one joint is given directly (as the depth
+// module's DepthImageObservation does per joint from the lift status).
+class OneJointTarget : public testing::PinholeDepth {
+ public:
+  OneJointTarget(int joint, DepthTarget target)
+      : PinholeDepth([](const Eigen::Vector2d&) { return std::nullopt; }), joint_(joint), target_(target) {}
+  std::optional<DepthTarget> JointDepth(int joint, const Eigen::Vector2d&) const override {
+    if (joint != joint_) return std::nullopt;
+    return target_;
+  }
+
+ private:
+  int joint_;
+  DepthTarget target_;
+};
+
+TEST(FrameFitter, BehindOnlyDepthTargetPushesAnOccludedJointBehindItsOccluderButNeverPulls) {
+  auto model = testing::AdultCoreModel();
+  std::mt19937_64 rng(23);
+  const Pose truth = testing::PlausiblePose(*model, 0.3, 0.0, &rng);
+  const Eigen::Matrix3Xd clean = testing::Positions(*model, truth);
+  const int wrist = static_cast<int>(CoreJoint::kLeftWrist);
+  const double true_z = clean(2, wrist);
+  // The occluded wrist's lifted position is 10 cm too near the camera (on its occluder), at
+  // a low confidence; every other joint is exact.
+  Eigen::Matrix3Xd observed = clean;
+  observed.col(wrist) *= (true_z - 0.10) / true_z;
+  Eigen::VectorXd confidences = Eigen::VectorXd::Ones(clean.cols());
+  confidences[wrist] = 0.1;
+  FitOptions options;
+  options.depth_weight = 4.0;
+  auto fitted_z = [&](const DepthObservation* depth, const Eigen::Matrix3Xd& obs) {
+    FrameFitter fitter(model, options);
+    fitter.ColdStart({&obs, &confidences, depth});
+    return testing::Positions(*model, fitter.pose())(2, wrist);
+  };
+  // The occluder's surface 5 cm in front of the true wrist, wrist radius 3 cm: the wrist's
+  // centre must lie at z >= true_z - 0.02.
+  DepthTarget behind;
+  behind.surface_m = true_z - 0.05;
+  behind.centre_offset_m = 0.03;
+  behind.behind_only = true;
+  const OneJointTarget occluder(wrist, behind);
+  const double without = fitted_z(nullptr, observed);
+  const double with = fitted_z(&occluder, observed);
+  EXPECT_LT(without, true_z - 0.04) << "the fit alone follows the too-near observation";
+  EXPECT_GT(with, true_z - 0.02 - 0.005) << "E_d keeps the wrist behind its occluder";
+  // One-sided: a wrist observed where it is (behind the surface) is not pulled forward
+  // onto it, as the same target two-sided does.
+  const double behind_exact = fitted_z(&occluder, clean);
+  EXPECT_NEAR(behind_exact, true_z, 0.005);
+  DepthTarget two_sided = behind;
+  two_sided.behind_only = false;
+  const OneJointTarget surface(wrist, two_sided);
+  EXPECT_LT(fitted_z(&surface, clean), true_z - 0.01);
+}
+
 TEST(FrameFitter, BadObservationsGiveASummaryNotACrash) {
   auto model = testing::AdultCoreModel();
   FrameFitter fitter(model, FitOptions{});

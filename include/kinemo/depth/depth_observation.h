@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "kinemo/depth/camera.h"
 #include "kinemo/depth/depth_image.h"
@@ -27,6 +28,19 @@ struct DepthObservationOptions {
   bool IsValid(std::string* error) const;
 };
 
+// What E_d knows about one joint in one frame (DepthImageObservation::SetJoints).
+struct JointDepthPrior {
+  // The joint centre's distance behind the surface (SurfaceToCentreOffsets, lifting.h).
+  double centre_offset_m = 0.0;
+  // How E_d uses the surface at the joint's pixel.
+  enum class Use {
+    kOwnSurface,  // the joint's own skin (lifted from its own depth): two-sided
+    kBehind,      // an occluder (the lifter found the joint occluded): the joint lies behind it
+    kNone,        // nothing known (not detected, out of view, no depth): no E_d for this joint
+  };
+  Use use = Use::kOwnSurface;
+};
+
 class DepthImageObservation final : public fit::DepthObservation {
  public:
   // `world_T_camera`: the depth camera's pose (CameraCalibration::camera_to_world). The
@@ -38,6 +52,13 @@ class DepthImageObservation final : public fit::DepthObservation {
                Eigen::Matrix3d* jacobian) const override;
   // The median of the front-most depth cluster in the window, plus centre_offset_m.
   std::optional<double> MeasuredDepth(const Eigen::Vector2d& pixel) const override;
+  // Per-joint E_d targets: without SetJoints (or for a joint index outside it) the fit's
+  // default (two-sided, FitOptions::depth_surface_offset_m); with it, joint j's own offset
+  // and its JointDepthPrior::Use (behind-only for an occluded joint, none when unknown).
+  std::optional<fit::DepthTarget> JointDepth(int joint, const Eigen::Vector2d& pixel) const override;
+  // One entry per joint of the fitted motion's layout. Offsets must be in [0, 0.5) m;
+  // throws InvalidArgument otherwise.
+  void SetJoints(std::vector<JointDepthPrior> joints);
 
   const PinholeCamera& camera() const { return camera_; }
   const DepthImage& image() const { return *image_; }
@@ -47,6 +68,7 @@ class DepthImageObservation final : public fit::DepthObservation {
   RigidTransform camera_T_world_;
   std::shared_ptr<const DepthImage> image_;
   DepthObservationOptions options_;
+  std::vector<JointDepthPrior> joints_;
 };
 
 }  // namespace kinemo::depth

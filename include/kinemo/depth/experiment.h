@@ -4,6 +4,7 @@
 // compared with the motions they were rendered from. Run by `kinemo experiment depth`.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -42,6 +43,21 @@ struct DepthExperimentOptions {
   std::uint64_t seed = 1;
 };
 
+// Ground-truth joints split by how the lifter treated them (LiftStatus): lifted from the
+// depth at their own pixel; occluded (estimated from neighbours or left missing); the rest
+// (not detected, outside the image, no depth, background only).
+inline constexpr int kStatusClassOwnDepth = 0;
+inline constexpr int kStatusClassOccluded = 1;
+inline constexpr int kStatusClassOther = 2;
+inline constexpr int kStatusClasses = 3;
+
+struct StatusClassError {
+  double share = 0.0;       // of the ground-truth joints
+  double coverage = 0.0;    // produced by the method, of this class's joints
+  double mpjpe_m = 0.0;     // NaN when none produced
+  double along_ray_m = 0.0;  // mean signed error along the camera ray, + = too far
+};
+
 // Errors of one method over a set of frames: mean per-joint position error over the core
 // joints that the method produced, and the fraction of ground-truth core joints produced.
 struct MethodError {
@@ -49,6 +65,7 @@ struct MethodError {
   double coverage = 0.0;
   std::vector<double> per_joint_m;  // per CoreJoint, NaN when never produced
   long samples = 0;
+  std::array<StatusClassError, kStatusClasses> by_status{};
 };
 
 struct SetupResult {

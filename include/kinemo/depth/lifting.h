@@ -172,6 +172,10 @@ class KeypointLifter {
   mutable std::vector<float> samples_;
 };
 
+// Whether a joint with this status was lifted from the depth at its own pixel (kLifted,
+// kLiftedFilled): only then is that depth the joint's own surface.
+bool LiftedFromOwnDepth(LiftStatus status);
+
 // One frame in the world frame of `calibration`: registers `depth` (depth-camera geometry)
 // to the colour camera when the calibration has one (keypoints are then in colour pixels),
 // lifts with `lifter` in the keypoint camera and moves the points by
@@ -180,6 +184,7 @@ class KeypointLifter {
 struct WorldLiftedFrame {
   Eigen::Matrix3Xd positions;   // 3 x joints, world frame; NaN where confidences == 0
   Eigen::VectorXd confidences;  // as LiftedKeypoints::confidences
+  std::vector<LiftStatus> status;  // as LiftedKeypoints::status
 };
 // Throws InvalidArgument when `depth` is not the depth camera's size or the keypoints do
 // not match the lifter's surface offsets (KeypointLifter::Lift).
@@ -199,6 +204,9 @@ struct RecordingLiftSummary {
   LiftSummary keypoints;
   int frames = 0;
   double seconds = 0.0;
+  // Per frame, per joint: how each joint was lifted (for E_d's per-joint targets,
+  // recording_fit.h, and for error analysis).
+  std::vector<std::vector<LiftStatus>> status;
 };
 Motion LiftRecording(const Recording& recording, const RecordingLiftOptions& options = {},
                      RecordingLiftSummary* summary = nullptr);

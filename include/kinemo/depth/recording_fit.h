@@ -17,8 +17,15 @@ struct RecordingFitOptions {
   RecordingLiftOptions lift;
   // E_d on the depth images (the paper's depth term); off = fit the lifted joints only.
   bool use_depth_term = true;
+  // E_d per joint (JointDepthPriors): each joint's own surface-to-centre offset, two-sided
+  // only for joints the lifter lifted from their own depth, behind-only for occluded ones
+  // (the surface at the pixel is the occluder), none for the rest. Off = the paper's E_d, one
+  // offset for every joint and two-sided for every observed joint; on the simulated band
+  // that made the fit worse than no E_d (docs/results/depth.md).
+  bool joint_depth_targets = true;
   // Skin-to-joint-centre depth the fit expects when FitOptions::depth_surface_offset_m is
-  // 0: 5 cm, the mean of the core joints' radii (SurfaceToCentreOffsets, lifting.h).
+  // 0 (joints without a per-joint target): 5 cm, the mean of the core joints' radii
+  // (SurfaceToCentreOffsets, lifting.h).
   double depth_surface_offset_m = 0.05;
   DepthObservationOptions observation;
   // Bone lengths are estimated from joints with at least this lifted confidence (replaces
@@ -37,7 +44,8 @@ struct RecordingFitOptions {
 };
 
 // The fit options FitRecording uses on lifted joints: `fit_options` with
-// model.min_confidence = bone_length_min_confidence and the unseen-bone bridging.
+// model.min_confidence = bone_length_min_confidence, the unseen-bone bridging and, when
+// fit_options.depth_surface_offset_m is 0, options.depth_surface_offset_m.
 fit::FitOptions LiftedFitOptions(fit::FitOptions fit_options, const RecordingFitOptions& options = {});
 
 // Sets missing, in every frame of `fitted`, the joints that `observed` never has (all
@@ -51,8 +59,21 @@ struct RecordingDepthObservations {
   std::vector<std::unique_ptr<DepthImageObservation>> owned;
   std::vector<const fit::DepthObservation*> pointers;
 };
+// `status` (optional; RecordingLiftSummary::status of the same recording): per-joint E_d
+// targets (JointDepthPriors with SurfaceToCentreOffsets of the recording's layout).
+// Throws InvalidArgument when `status` does not match the recording's frames or joints.
 RecordingDepthObservations LoadDepthObservations(const Recording& recording,
-                                                 const DepthObservationOptions& options = {});
+                                                 const DepthObservationOptions& options = {},
+                                                 const std::vector<std::vector<LiftStatus>>* status = nullptr);
+
+// E_d's per-joint targets for one lifted frame: offset `offsets_m[j]` (one per joint);
+// two-sided for joints lifted from their own depth (LiftedFromOwnDepth), behind-only for
+// occluded ones (kOccluded, kOccludedEstimated), none for the rest: a joint out of view or
+// not detected has no surface of its own, and pushing it behind whatever its predicted pixel
+// shows moved such joints further from the truth on the simulated band. Throws
+// InvalidArgument when the sizes differ.
+std::vector<JointDepthPrior> JointDepthPriors(const std::vector<double>& offsets_m,
+                                              const std::vector<LiftStatus>& status);
 
 struct RecordingFitResult {
   Motion lifted;

@@ -232,6 +232,9 @@ struct FrameObservation {
   const Eigen::Matrix3Xd* positions = nullptr;  // 3 x num_joints, metres; NaN = missing
   const Eigen::VectorXd* confidences = nullptr;  // num_joints in [0, 1]; null = all 1
   const DepthObservation* depth = nullptr;       // E_d on when not null
+  // Model joint -> the joint index passed to DepthObservation::JointDepth (the input
+  // motion's layout; -1 = none). Null: the model's own joint order. FitMotion sets it.
+  const std::vector<int>* depth_joints = nullptr;
 };
 
 // Per-frame fitting with a warm start (online mode). Holds a workspace sized once, so a
