@@ -10,6 +10,10 @@ namespace kinemo::depth {
 
 namespace {
 constexpr int kMaxWindowPx = 7;  // 15 x 15 = 225 samples on the stack
+// Structured-light depth noise, sigma_z = 1.425e-3 z^2 (Khoshelham & Elberink 2012); a
+// surface within 3 sigma of the lifted one is the same surface.
+constexpr double kNoiseSigmaPerM2 = 1.425e-3;
+constexpr double kSameSurfaceSigmas = 3.0;
 }
 
 bool DepthObservationOptions::IsValid(std::string* error) const {
@@ -91,6 +95,12 @@ std::optional<fit::DepthTarget> DepthImageObservation::JointDepth(int joint, con
   if (!measured) return std::nullopt;
   fit::DepthTarget target;
   target.surface_m = *measured;
+  if (known && joints_[joint].use == JointDepthPrior::Use::kOwnSurface && joints_[joint].lifted_world.allFinite()) {
+    const double offset = joints_[joint].centre_offset_m;
+    const double lifted_surface = (camera_T_world_ * joints_[joint].lifted_world).z() - offset;
+    const double tolerance = offset + kSameSurfaceSigmas * kNoiseSigmaPerM2 * lifted_surface * lifted_surface;
+    if (std::abs(*measured - options_.centre_offset_m - lifted_surface) > tolerance) return std::nullopt;
+  }
   if (known) {
     // centre_offset_m of the options is a whole-image offset for the fit's one-offset
     // reading; with per-joint offsets it is not added again.

@@ -44,6 +44,13 @@ struct Accumulator {
   // error along the camera's viewing ray (+ = too far from the camera).
   std::array<double, kStatusClasses> class_sum{}, class_along_ray{};
   std::array<long, kStatusClasses> class_count{}, class_truth{};
+  // The same per core joint.
+  std::vector<std::array<double, kStatusClasses>> joint_class_sum =
+      std::vector<std::array<double, kStatusClasses>>(kNumCoreJoints);
+  std::vector<std::array<long, kStatusClasses>> joint_class_count =
+      std::vector<std::array<long, kStatusClasses>>(kNumCoreJoints);
+  std::vector<std::array<long, kStatusClasses>> joint_class_truth =
+      std::vector<std::array<long, kStatusClasses>>(kNumCoreJoints);
 
   // `status`: the lifter's per-frame status (RecordingLiftSummary::status) or null;
   // `camera_world`: the depth camera's centre in the world frame.
@@ -58,6 +65,7 @@ struct Accumulator {
                                   truth_motion.layout(), c);
         ++truth;
         ++class_truth[k];
+        ++joint_class_truth[c][k];
         if (!estimate || f >= estimate->num_frames()) continue;
         const auto e = estimate->CorePosition(f, static_cast<CoreJoint>(c));
         if (!e) continue;
@@ -67,6 +75,8 @@ struct Accumulator {
         class_sum[k] += error;
         class_along_ray[k] += (*e - *t).dot((*t - camera_world).normalized());
         ++class_count[k];
+        joint_class_sum[c][k] += error;
+        ++joint_class_count[c][k];
       }
   }
   void Add(const Accumulator& o) {
@@ -75,6 +85,11 @@ struct Accumulator {
     for (int k = 0; k < kStatusClasses; ++k) {
       class_sum[k] += o.class_sum[k], class_along_ray[k] += o.class_along_ray[k];
       class_count[k] += o.class_count[k], class_truth[k] += o.class_truth[k];
+      for (int c = 0; c < kNumCoreJoints; ++c) {
+        joint_class_sum[c][k] += o.joint_class_sum[c][k];
+        joint_class_count[c][k] += o.joint_class_count[c][k];
+        joint_class_truth[c][k] += o.joint_class_truth[c][k];
+      }
     }
   }
   MethodError Result() const {
@@ -95,6 +110,16 @@ struct Accumulator {
       r.by_status[k].coverage = class_truth[k] > 0 ? static_cast<double>(class_count[k]) / class_truth[k] : 0.0;
       r.by_status[k].mpjpe_m = class_count[k] > 0 ? class_sum[k] / class_count[k] : kNaN;
       r.by_status[k].along_ray_m = class_count[k] > 0 ? class_along_ray[k] / class_count[k] : kNaN;
+    }
+    r.per_joint_by_status.resize(kNumCoreJoints);
+    for (int c = 0; c < kNumCoreJoints; ++c) {
+      long joint_truth = 0;
+      for (int k = 0; k < kStatusClasses; ++k) joint_truth += joint_class_truth[c][k];
+      for (int k = 0; k < kStatusClasses; ++k) {
+        auto& e = r.per_joint_by_status[c][k];
+        e.share = joint_truth > 0 ? static_cast<double>(joint_class_truth[c][k]) / joint_truth : 0.0;
+        e.mpjpe_m = joint_class_count[c][k] > 0 ? joint_class_sum[c][k] / joint_class_count[c][k] : kNaN;
+      }
     }
     return r;
   }
@@ -235,7 +260,7 @@ DepthExperimentResult RunDepthExperiment(const DepthExperimentOptions& options,
         }
         acc.fit_s += Seconds(t0);
         const RecordingDepthObservations observations = LoadDepthObservations(
-            recording, recording_fit.observation, recording_fit.joint_depth_targets ? status : nullptr);
+            recording, recording_fit.observation, recording_fit.joint_depth_targets ? status : nullptr, &lifted);
         t0 = std::chrono::steady_clock::now();
         try {
           fit::FitResult fitted = fit::FitMotion(lifted, fit_options, &observations.pointers);
@@ -442,6 +467,18 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
     };
     md += fmt::format("| {} | {:.1f}% | {} | {} | {} |\n", class_names[k], 100.0 * b.lifted.by_status[k].share,
                       cell(b.lifted), cell(b.fitted), cell(b.fitted_depth));
+  }
+  md += "\nPer joint: share of the joint's frames in each class, and MPJPE (mm) of lifter + fit without / "
+        "with E_d in that class.\n\n"
+        "| joint | own depth | fit | fit + E_d | occluded | fit | fit + E_d | other | fit | fit + E_d |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n";
+  for (int c = 0; c < kNumCoreJoints; ++c) {
+    md += fmt::format("| {} ", ToString(static_cast<CoreJoint>(c)));
+    for (int k = 0; k < kStatusClasses; ++k)
+      md += fmt::format("| {:.0f}% | {} | {} ", 100.0 * b.lifted.per_joint_by_status[c][k].share,
+                        Mm(b.fitted.per_joint_by_status[c][k].mpjpe_m),
+                        Mm(b.fitted_depth.per_joint_by_status[c][k].mpjpe_m));
+    md += "|\n";
   }
   md += fmt::format("\nTiming in the band (this machine, shared with other jobs): lifting incl. reading the PNG "
                     "and keypoint JSON {:.0f} us/frame; fit {:.2f} ms/frame, with E_d {:.2f} ms/frame. The lifting "

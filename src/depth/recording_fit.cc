@@ -7,9 +7,13 @@
 namespace kinemo::depth {
 
 std::vector<JointDepthPrior> JointDepthPriors(const std::vector<double>& offsets_m,
-                                              const std::vector<LiftStatus>& status) {
+                                              const std::vector<LiftStatus>& status,
+                                              const Eigen::Matrix3Xd* lifted_world) {
   if (offsets_m.size() != status.size())
     throw InvalidArgument(fmt::format("JointDepthPriors: {} offsets for {} joints", offsets_m.size(), status.size()));
+  if (lifted_world && lifted_world->cols() != static_cast<Eigen::Index>(status.size()))
+    throw InvalidArgument(fmt::format("JointDepthPriors: {} lifted positions for {} joints", lifted_world->cols(),
+                                      status.size()));
   std::vector<JointDepthPrior> priors(status.size());
   for (std::size_t j = 0; j < status.size(); ++j) {
     priors[j].centre_offset_m = offsets_m[j];
@@ -17,15 +21,20 @@ std::vector<JointDepthPrior> JointDepthPriors(const std::vector<double>& offsets
     priors[j].use = LiftedFromOwnDepth(status[j]) ? JointDepthPrior::Use::kOwnSurface
                     : occluded                    ? JointDepthPrior::Use::kBehind
                                                   : JointDepthPrior::Use::kNone;
+    if (lifted_world) priors[j].lifted_world = lifted_world->col(static_cast<Eigen::Index>(j));
   }
   return priors;
 }
 
 RecordingDepthObservations LoadDepthObservations(const Recording& recording, const DepthObservationOptions& options,
-                                                 const std::vector<std::vector<LiftStatus>>* status) {
+                                                 const std::vector<std::vector<LiftStatus>>* status,
+                                                 const Motion* lifted) {
   if (status && static_cast<int>(status->size()) != recording.num_frames())
     throw InvalidArgument(fmt::format("LoadDepthObservations: lift status for {} frames, the recording has {}",
                                       status->size(), recording.num_frames()));
+  if (lifted && lifted->num_frames() != recording.num_frames())
+    throw InvalidArgument(fmt::format("LoadDepthObservations: {} lifted frames, the recording has {}",
+                                      lifted->num_frames(), recording.num_frames()));
   RecordingDepthObservations result;
   const auto& calibration = recording.info().calibration;
   const std::vector<double> offsets =
@@ -35,7 +44,10 @@ RecordingDepthObservations LoadDepthObservations(const Recording& recording, con
     result.owned.push_back(std::make_unique<DepthImageObservation>(
         calibration.depth_camera, calibration.camera_to_world,
         std::make_shared<const DepthImage>(recording.ReadDepth(f)), options));
-    if (status) result.owned.back()->SetJoints(JointDepthPriors(offsets, (*status)[f]));
+    if (status) {
+      const Eigen::Matrix3Xd positions = lifted ? Eigen::Matrix3Xd(lifted->frame(f)) : Eigen::Matrix3Xd();
+      result.owned.back()->SetJoints(JointDepthPriors(offsets, (*status)[f], lifted ? &positions : nullptr));
+    }
     result.pointers.push_back(result.owned.back().get());
   }
   return result;
@@ -68,7 +80,8 @@ RecordingFitResult FitRecording(const Recording& recording, fit::FitOptions fit_
     result.fit = fit::FitMotion(result.lifted, fit_options);
   } else {
     const RecordingDepthObservations observations = LoadDepthObservations(
-        recording, options.observation, options.joint_depth_targets ? &result.lift_summary.status : nullptr);
+        recording, options.observation, options.joint_depth_targets ? &result.lift_summary.status : nullptr,
+        &result.lifted);
     result.fit = fit::FitMotion(result.lifted, fit_options, &observations.pointers);
   }
   if (options.drop_unobserved_joints) DropUnobservedJoints(result.lifted, &result.fit.fitted);

@@ -488,7 +488,7 @@ SimulatedCapture SimulateAndLift(const Motion& motion, const Condition& conditio
     out.depth.push_back(std::make_shared<depth::DepthImageObservation>(
         calibration.depth_camera, calibration.camera_to_world, image));
     if (depth::RecordingFitOptions{}.joint_depth_targets)
-      out.depth.back()->SetJoints(depth::JointDepthPriors(offsets, lifted.status));
+      out.depth.back()->SetJoints(depth::JointDepthPriors(offsets, lifted.status, &lifted.positions));
   }
   return out;
 }

@@ -300,6 +300,20 @@ TEST(DepthImageObservation, JointDepthUsesEachJointsOffsetAndLiftStatus) {
   const auto other = observation.JointDepth(-1, {250, 200});
   ASSERT_TRUE(other.has_value());
   EXPECT_TRUE(std::isnan(other->centre_offset_m));
+  // Same-surface test: joint 0 lifted on the body (surface 2.5 m, centre 0.12 m behind it).
+  // At a pixel on the wall (1.5 m behind the lifted surface) its target is dropped rather
+  // than pulling the joint onto the wall; without a lifted position the wall is a target.
+  EXPECT_TRUE(observation.JointDepth(0, {500, 200}).has_value());
+  Eigen::Matrix3Xd lifted = Eigen::Matrix3Xd::Zero(3, 5);
+  lifted.col(0) = SceneCamera().BackProject({250, 200}, kBodyM + 0.12);
+  observation.SetJoints(JointDepthPriors({0.12, 0.04, 0.03, 0.025, 0.05}, status, &lifted));
+  EXPECT_TRUE(observation.JointDepth(0, {250, 200}).has_value()) << "its own surface";
+  EXPECT_TRUE(observation.JointDepth(0, {kBodyRight - 1, 300}).has_value()) << "elsewhere on the same body";
+  EXPECT_FALSE(observation.JointDepth(0, {500, 200}).has_value()) << "the wall is not the joint's surface";
+  EXPECT_TRUE(observation.JointDepth(1, {500, 200}).has_value()) << "behind-only targets are not tested";
+  const Eigen::Matrix3Xd two(3, 2);
+  KINEMO_EXPECT_THROW_WITH(JointDepthPriors({0.12, 0.04, 0.03, 0.025, 0.05}, status, &two), InvalidArgument,
+                           "2 lifted positions for 5 joints");
   KINEMO_EXPECT_THROW_WITH(JointDepthPriors({0.1}, status), InvalidArgument, "1 offsets for 5 joints");
   KINEMO_EXPECT_THROW_WITH(observation.SetJoints({JointDepthPrior{0.7, JointDepthPrior::Use::kOwnSurface}}),
                            InvalidArgument, "offsets must be in");

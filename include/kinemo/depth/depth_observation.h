@@ -2,6 +2,7 @@
 // paper eq. 4 E_d): a depth image plus the camera that took it and its pose in the world.
 #pragma once
 
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -39,6 +40,12 @@ struct JointDepthPrior {
     kNone,        // nothing known (not detected, out of view, no depth): no E_d for this joint
   };
   Use use = Use::kOwnSurface;
+  // The joint's lifted position (world frame; NaN = none). For kOwnSurface, the surface at
+  // the fitted joint's pixel counts as the joint's own only when it lies within the joint's
+  // radius plus the sensor noise of the surface the lifter found at the keypoint
+  // (lifted - offset along z): a fitted wrist whose pixel slid off the forearm onto the
+  // trunk behind it must not be pulled onto the trunk.
+  Eigen::Vector3d lifted_world = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
 };
 
 class DepthImageObservation final : public fit::DepthObservation {

@@ -60,20 +60,24 @@ struct RecordingDepthObservations {
   std::vector<const fit::DepthObservation*> pointers;
 };
 // `status` (optional; RecordingLiftSummary::status of the same recording): per-joint E_d
-// targets (JointDepthPriors with SurfaceToCentreOffsets of the recording's layout).
-// Throws InvalidArgument when `status` does not match the recording's frames or joints.
+// targets (JointDepthPriors with SurfaceToCentreOffsets of the recording's layout), with
+// `lifted` (optional, the recording's LiftRecording output) for the same-surface test.
+// Throws InvalidArgument when `status` or `lifted` does not match the recording's frames.
 RecordingDepthObservations LoadDepthObservations(const Recording& recording,
                                                  const DepthObservationOptions& options = {},
-                                                 const std::vector<std::vector<LiftStatus>>* status = nullptr);
+                                                 const std::vector<std::vector<LiftStatus>>* status = nullptr,
+                                                 const Motion* lifted = nullptr);
 
 // E_d's per-joint targets for one lifted frame: offset `offsets_m[j]` (one per joint);
 // two-sided for joints lifted from their own depth (LiftedFromOwnDepth), behind-only for
 // occluded ones (kOccluded, kOccludedEstimated), none for the rest: a joint out of view or
 // not detected has no surface of its own, and pushing it behind whatever its predicted pixel
 // shows moved such joints further from the truth on the simulated band. Throws
-// InvalidArgument when the sizes differ.
+// InvalidArgument when the sizes differ. `lifted_world` (optional, 3 x joints): the frame's
+// lifted positions (JointDepthPrior::lifted_world).
 std::vector<JointDepthPrior> JointDepthPriors(const std::vector<double>& offsets_m,
-                                              const std::vector<LiftStatus>& status);
+                                              const std::vector<LiftStatus>& status,
+                                              const Eigen::Matrix3Xd* lifted_world = nullptr);
 
 struct RecordingFitResult {
   Motion lifted;
