@@ -36,7 +36,9 @@ constexpr double kRedescendingScaleM = 0.15;
 struct ExperimentArgs {
   std::string data = "../shared/data";
   std::string out = "out/experiment-fit";
-  std::string results = "docs/results/fit.md";
+  // Empty: docs/results/fit.md for the full run; <out>/fit_partial.md for --cmu-only and
+  // --cold-start-only, so a partial run never overwrites the full report.
+  std::string results;
   int uiprmd_files = 40;
   int cold_start_frames = 12;
   // The first tune_files CMU recordings (sorted by name) choose the weights (section 2);
@@ -799,7 +801,9 @@ const CommandRegistration kExperimentFitRegistration("experiment", 40, [](CLI::A
   auto* cmd = app.add_subcommand("fit", "skeleton fit: accuracy, smoothness, cold starts, real data");
   cmd->add_option("--data", args->data, "shared data folder (cmu-bvh, ui-prmd, keraal)");
   cmd->add_option("--out", args->out, "folder for images");
-  cmd->add_option("--results", args->results, "markdown report to write");
+  cmd->add_option("--results", args->results,
+                  "markdown report to write (default docs/results/fit.md; OUT/fit_partial.md with "
+                  "--cmu-only or --cold-start-only)");
   cmd->add_option("--uiprmd-files", args->uiprmd_files, "UI-PRMD recordings to fit")->check(CLI::PositiveNumber);
   cmd->add_option("--tune-files", args->tune_files,
                   "CMU recordings (first by name) that choose the weights; the rest are reported")
@@ -809,7 +813,15 @@ const CommandRegistration kExperimentFitRegistration("experiment", 40, [](CLI::A
                 "section 3 only (cold start over body yaw), with the CMU header");
   cmd->add_option("--cold-start-frames", args->cold_start_frames, "frames per recording and yaw")
       ->check(CLI::PositiveNumber);
-  return [args] { return RunExperiment(*args); };
+  return [args] {
+    if (args->results.empty())
+      args->results = args->cmu_only || args->cold_start_only
+                          ? (fs::path(args->out) / "fit_partial.md").string()
+                          : std::string("docs/results/fit.md");
+    const fs::path parent = fs::path(args->results).parent_path();
+    if (!parent.empty()) fs::create_directories(parent);
+    return RunExperiment(*args);
+  };
 });
 
 }  // namespace
