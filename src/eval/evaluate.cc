@@ -20,16 +20,6 @@ std::string Pretty(const std::string& angle) {
   return s;
 }
 
-int MainAngle(const MotionTemplate& t) {
-  Eigen::VectorXd rom = internal::RangeOfMotion(t.mean_deg);
-  // Prefer the angles that drive the phase.
-  for (int a = 0; a < rom.size(); ++a)
-    if (t.alignment_weights[a] <= 0) rom[a] *= 0.5;
-  int best = 0;
-  rom.maxCoeff(&best);
-  return best;
-}
-
 }  // namespace
 
 std::vector<std::string> ComponentNames() { return {"dk", "band", "offset", "rom", "peak", "start", "at_peak"}; }

@@ -19,6 +19,27 @@ constexpr double kRadToDeg = 180.0 / std::numbers::pi;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 using CJ = CoreJoint;
 
+// What an angle function returns when every joint it needs is there but the angle has no
+// meaningful value at this pose (e.g. shoulder flexion with the arm in the frontal
+// plane); nullopt means a degenerate (coincident) joint configuration instead. Both give
+// a NaN degree; only this one keeps the joints' confidence (features.h, AngleSeries).
+constexpr double kUndefinedAtPose = std::numeric_limits<double>::quiet_NaN();
+
+// An upper-arm angle measured in a body plane is reported only while the arm's projection
+// onto that plane is at least this share of the upper arm's length, i.e. the arm is more
+// than 30 deg (asin 0.5) away from the plane's normal. Below that, a 1-2 cm Kinect joint
+// error (the upper arm is ~30 cm) swings the projection's direction by tens of degrees,
+// and where the projection passes through zero atan2 jumps by up to 180 deg (UI-PRMD m07
+// s09: right shoulder flexion came down from 180 deg through 270 to 352 instead of back
+// to 0, the arm being a little behind the frontal plane on the way down).
+constexpr double kMinProjectedArmShare = 0.5;
+
+// Shoulder flexion's anatomical range is about -60 (extension) to 180 deg (flexion)
+// (AAOS norms, e.g. Norkin & White, Measurement of Joint Motion, 2016); its 360-deg seam
+// is put at -90 (arm pointing straight back), outside that range, so a series that
+// resumes after an undefined stretch lands on the branch the body can reach.
+constexpr double kShoulderFlexionBranchLowDeg = -90.0;
+
 // The core joints of one frame; `present[j]` false when missing or below min confidence.
 struct CorePose {
   std::array<Eigen::Vector3d, kNumCoreJoints> p;
@@ -50,6 +71,20 @@ struct AngleDef {
   AngleInfo info;
   AngleFunction compute;
 };
+
+// The upper arm's planar angle from `zero_axis` towards `positive_axis`, or
+// kUndefinedAtPose while its projection onto that plane is shorter than
+// kMinProjectedArmShare of the arm (see there).
+std::optional<double> GatedArmAngle(const Eigen::Vector3d& arm, const Eigen::Vector3d& zero_axis,
+                                    const Eigen::Vector3d& positive_axis, double min_length) {
+  const double x = arm.dot(zero_axis), y = arm.dot(positive_axis);
+  const double share2 = kMinProjectedArmShare * kMinProjectedArmShare;
+  if (x * x + y * y < share2 * arm.squaredNorm()) {
+    if (arm.squaredNorm() < min_length * min_length) return std::nullopt;  // degenerate bone
+    return kUndefinedAtPose;
+  }
+  return std::atan2(y, x) * kRadToDeg;
+}
 
 std::optional<BodyFrame> Thorax(const CorePose& q, double min_length) {
   return MakeFrame(q[CJ::kNeck] - q[CJ::kPelvis], q[CJ::kRightShoulder] - q[CJ::kLeftShoulder], min_length);
@@ -95,7 +130,7 @@ std::vector<AngleDef> BuildCatalogue() {
     };
 
     defs.push_back({{s + "_elbow_flexion", "180 - angle at the elbow (paper eq. 11); 0 = straight arm",
-                     {shoulder, elbow, wrist}},
+                     {shoulder, elbow, wrist}, std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto a = AngleBetween(q[shoulder], q[elbow], q[wrist], m);
                       if (!a) return std::nullopt;
@@ -103,42 +138,43 @@ std::vector<AngleDef> BuildCatalogue() {
                     }});
     defs.push_back({{s + "_shoulder_elevation",
                      "angle between upper arm and trunk-down (paper eq. 12); 0 = hanging, 180 = overhead",
-                     {CJ::kPelvis, CJ::kNeck, shoulder, elbow}},
+                     {CJ::kPelvis, CJ::kNeck, shoulder, elbow}, std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       const Eigen::Vector3d down = q[CJ::kPelvis] - q[CJ::kNeck];
                       return AngleBetween(q[shoulder] + down, q[shoulder], q[elbow], m);
                     }});
     defs.push_back({{s + "_shoulder_abduction",
                      "upper arm in the thorax frontal plane; 0 = hanging, + = outward",
-                     with(thorax_joints, {elbow})},
+                     with(thorax_joints, {elbow}), std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto f = Thorax(q, m);
                       if (!f) return std::nullopt;
                       return PlanarAngle(q[elbow] - q[shoulder], -f->up, outward * f->right, m);
                     }});
     defs.push_back({{s + "_shoulder_flexion",
-                     "upper arm in the thorax sagittal plane; 0 = hanging, + = forward",
-                     with(thorax_joints, {elbow})},
+                     "upper arm in the thorax sagittal plane; 0 = hanging, + = forward; undefined while "
+                     "the arm is within 30 deg of the trunk's left-right axis (e.g. abducted sideways)",
+                     with(thorax_joints, {elbow}), kShoulderFlexionBranchLowDeg},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto f = Thorax(q, m);
                       if (!f) return std::nullopt;
-                      return PlanarAngle(q[elbow] - q[shoulder], -f->up, f->forward, m);
+                      return GatedArmAngle(q[elbow] - q[shoulder], -f->up, f->forward, m);
                     }});
     defs.push_back({{s + "_hip_flexion", "thigh in the pelvis sagittal plane; 0 = in line with the trunk, + = forward",
-                     with(pelvis_joints, {knee})},
+                     with(pelvis_joints, {knee}), std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto f = Pelvis(q, m);
                       if (!f) return std::nullopt;
                       return PlanarAngle(q[knee] - q[hip], -f->up, f->forward, m);
                     }});
     defs.push_back({{s + "_hip_abduction", "thigh in the pelvis frontal plane; + = outward",
-                     with(pelvis_joints, {knee})},
+                     with(pelvis_joints, {knee}), std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto f = Pelvis(q, m);
                       if (!f) return std::nullopt;
                       return PlanarAngle(q[knee] - q[hip], -f->up, outward * f->right, m);
                     }});
-    defs.push_back({{s + "_knee_flexion", "180 - angle at the knee; 0 = straight leg", {hip, knee, ankle}},
+    defs.push_back({{s + "_knee_flexion", "180 - angle at the knee; 0 = straight leg", {hip, knee, ankle}, std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto a = AngleBetween(q[hip], q[knee], q[ankle], m);
                       if (!a) return std::nullopt;
@@ -146,28 +182,28 @@ std::vector<AngleDef> BuildCatalogue() {
                     }});
   }
   defs.push_back({{"trunk_flexion", "trunk (pelvis->neck) vs vertical in the pelvis sagittal plane; + = forward lean",
-                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip}},
+                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip}, std::nullopt},
                   [](const CorePose& q, double m) -> std::optional<double> {
                     auto f = PelvisWorld(q, m);
                     if (!f) return std::nullopt;
                     return PlanarAngle(q[CJ::kNeck] - q[CJ::kPelvis], f->up, f->forward, m);
                   }});
   defs.push_back({{"trunk_lateral_lean", "trunk vs vertical in the pelvis frontal plane; + = to the right",
-                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip}},
+                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip}, std::nullopt},
                   [](const CorePose& q, double m) -> std::optional<double> {
                     auto f = PelvisWorld(q, m);
                     if (!f) return std::nullopt;
                     return PlanarAngle(q[CJ::kNeck] - q[CJ::kPelvis], f->up, f->right, m);
                   }});
   defs.push_back({{"trunk_rotation", "shoulder line vs hip line about the trunk axis; + = shoulders turned left",
-                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip, CJ::kLeftShoulder, CJ::kRightShoulder}},
+                   {CJ::kPelvis, CJ::kNeck, CJ::kLeftHip, CJ::kRightHip, CJ::kLeftShoulder, CJ::kRightShoulder}, std::nullopt},
                   [](const CorePose& q, double m) -> std::optional<double> {
                     auto f = Pelvis(q, m);
                     if (!f) return std::nullopt;
                     return PlanarAngle(q[CJ::kRightShoulder] - q[CJ::kLeftShoulder], f->right, f->forward, m);
                   }});
   defs.push_back({{"neck_flexion", "neck->head vs trunk up in the thorax sagittal plane; + = forward",
-                   {CJ::kPelvis, CJ::kNeck, CJ::kHead, CJ::kLeftShoulder, CJ::kRightShoulder}},
+                   {CJ::kPelvis, CJ::kNeck, CJ::kHead, CJ::kLeftShoulder, CJ::kRightShoulder}, std::nullopt},
                   [](const CorePose& q, double m) -> std::optional<double> {
                     auto f = Thorax(q, m);
                     if (!f) return std::nullopt;
@@ -186,19 +222,14 @@ std::vector<AngleDef> BuildCatalogue() {
     const double outward = left ? -1.0 : 1.0;
     defs.push_back({{std::string(left ? "left" : "right") + "_shoulder_plane_of_elevation",
                      "upper arm direction in the thorax transverse plane; 0 = sideways (abduction plane), "
-                     "+90 = forward (flexion plane); missing while the arm is elevated less than 30 deg",
-                     {CJ::kPelvis, CJ::kNeck, CJ::kLeftShoulder, CJ::kRightShoulder, elbow}},
+                     "+90 = forward (flexion plane); undefined while the arm is elevated less than 30 deg",
+                     {CJ::kPelvis, CJ::kNeck, CJ::kLeftShoulder, CJ::kRightShoulder, elbow}, std::nullopt},
                     [=](const CorePose& q, double m) -> std::optional<double> {
                       auto f = Thorax(q, m);
                       if (!f) return std::nullopt;
-                      const Eigen::Vector3d v = q[elbow] - q[shoulder];
                       // Below 30 deg of elevation the transverse projection is shorter than
-                      // half the arm (sin 30), and a 1-2 cm Kinect joint error swings its
-                      // direction by tens of degrees.
-                      constexpr double kMinElevationSine = 0.5;
-                      const Eigen::Vector3d horizontal = v - v.dot(f->up) * f->up;
-                      if (horizontal.norm() < kMinElevationSine * v.norm()) return std::nullopt;
-                      return PlanarAngle(v, outward * f->right, f->forward, m);
+                      // half the arm (sin 30 = kMinProjectedArmShare): undefined.
+                      return GatedArmAngle(q[elbow] - q[shoulder], outward * f->right, f->forward, m);
                     }});
   }
   return defs;
@@ -226,7 +257,7 @@ std::optional<AngleDef> ParseThreePointAngle(std::string_view name) {
     if (k < 2) rest = rest.substr(comma + 1);
   }
   const auto [a, b, c] = joints;
-  return AngleDef{{std::string(name), "angle at the middle joint between the two others", {a, b, c}},
+  return AngleDef{{std::string(name), "angle at the middle joint between the two others", {a, b, c}, std::nullopt},
                   [a, b, c](const CorePose& q, double m) { return AngleBetween(q[a], q[b], q[c], m); }};
 }
 
@@ -290,30 +321,59 @@ std::optional<double> AngleBetween(const Eigen::Vector3d& a, const Eigen::Vector
   return std::atan2(u.cross(v).norm(), u.dot(v)) * kRadToDeg;
 }
 
-void UnwrapDegrees(Eigen::MatrixXd* degrees) {
-  for (int c = 0; c < degrees->cols(); ++c) {
-    auto col = degrees->col(c);
-    double previous = kNaN, offset = 0.0;
-    std::vector<double> present;
-    for (int i = 0; i < col.size(); ++i) {
-      if (!std::isfinite(col[i])) continue;
-      double v = col[i] + offset;
-      if (std::isfinite(previous)) {
-        while (v - previous > 180.0) { v -= 360.0; offset -= 360.0; }
-        while (v - previous < -180.0) { v += 360.0; offset += 360.0; }
-      }
-      col[i] = v;
-      previous = v;
-      present.push_back(v);
+namespace {
+
+// UnwrapDegrees on one column with a declared branch: each run of consecutive present
+// samples starts in (branch_low_deg, branch_low_deg + 360] and is continuous within; no
+// median shift (the branch is already chosen).
+void UnwrapRunsOnBranch(Eigen::Ref<Eigen::VectorXd> col, double branch_low_deg) {
+  bool in_run = false;
+  double previous = 0.0;
+  for (int i = 0; i < col.size(); ++i) {
+    if (!std::isfinite(col[i])) {
+      in_run = false;
+      continue;
     }
-    if (present.empty()) continue;
-    std::nth_element(present.begin(), present.begin() + present.size() / 2, present.end());
-    const double median = present[present.size() / 2];
-    const double shift = -360.0 * std::floor((median + 180.0) / 360.0);
-    if (shift != 0.0)
-      for (int i = 0; i < col.size(); ++i)
-        if (std::isfinite(col[i])) col[i] += shift;
+    double v = col[i];
+    if (in_run) {
+      v += 360.0 * std::round((previous - v) / 360.0);
+    } else {
+      v -= 360.0 * std::ceil((v - branch_low_deg) / 360.0 - 1.0);
+    }
+    col[i] = v;
+    previous = v;
+    in_run = true;
   }
+}
+
+// UnwrapDegrees on one column.
+void UnwrapColumn(Eigen::Ref<Eigen::VectorXd> col) {
+  double previous = kNaN, offset = 0.0;
+  std::vector<double> present;
+  for (int i = 0; i < col.size(); ++i) {
+    if (!std::isfinite(col[i])) continue;
+    double v = col[i] + offset;
+    if (std::isfinite(previous)) {
+      while (v - previous > 180.0) { v -= 360.0; offset -= 360.0; }
+      while (v - previous < -180.0) { v += 360.0; offset += 360.0; }
+    }
+    col[i] = v;
+    previous = v;
+    present.push_back(v);
+  }
+  if (present.empty()) return;
+  std::nth_element(present.begin(), present.begin() + present.size() / 2, present.end());
+  const double median = present[present.size() / 2];
+  const double shift = -360.0 * std::floor((median + 180.0) / 360.0);
+  if (shift != 0.0)
+    for (int i = 0; i < col.size(); ++i)
+      if (std::isfinite(col[i])) col[i] += shift;
+}
+
+}  // namespace
+
+void UnwrapDegrees(Eigen::MatrixXd* degrees) {
+  for (int c = 0; c < degrees->cols(); ++c) UnwrapColumn(degrees->col(c));
 }
 
 AngleSeries ComputeAngles(const Motion& motion, const std::vector<std::string>& names,
@@ -371,11 +431,19 @@ AngleSeries ComputeAngles(const Motion& motion, const std::vector<std::string>& 
       }
       std::optional<double> value;
       if (ok) value = defs[a].compute(pose, options.min_bone_length_m);
+      // kUndefinedAtPose arrives as a NaN value: the joints were seen, so their
+      // confidence is kept (AngleSeries: undefined, not missing).
       out.degrees(f, static_cast<Eigen::Index>(a)) = value ? *value : kNaN;
       out.confidence(f, static_cast<Eigen::Index>(a)) = value ? conf : 0.0;
     }
   }
-  UnwrapDegrees(&out.degrees);
+  for (size_t a = 0; a < defs.size(); ++a) {
+    auto col = out.degrees.col(static_cast<Eigen::Index>(a));
+    if (defs[a].info.branch_low_deg)
+      UnwrapRunsOnBranch(col, *defs[a].info.branch_low_deg);
+    else
+      UnwrapColumn(col);
+  }
   return out;
 }
 

@@ -132,8 +132,13 @@ std::vector<std::pair<int, int>> TemplateMatches(const MotionTemplate& t, const 
       if (step.i == last) end = std::min(end, step.j);
     }
     if (end <= begin) begin = m.begin, end = m.end;  // a one-frame template: keep the match
+    // Two repetitions may share their boundary frame (the rest pose that ends one begins
+    // the next, as FindCycles' segments do); more than that is one movement matched
+    // twice. (The original and the mirrored recording are matched separately, so their
+    // matches are not kept apart by the DP: UI-PRMD m07 s09 e02's match ended on the
+    // frame where the mirrored s10 e01's began and was dropped.)
     bool overlaps = false;
-    for (const auto& [b, e] : segments) overlaps = overlaps || !(end < b || begin > e);
+    for (const auto& [b, e] : segments) overlaps = overlaps || !(end <= b || begin >= e);
     if (!overlaps) segments.push_back({begin, end});
   }
   std::sort(segments.begin(), segments.end());
@@ -226,16 +231,7 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
     ScoreSegments(t, motion, s, TemplateMatches(t, s, options), options, &result);
     return result;
   }
-  // Main angle: among the angles driving the path, the largest range of motion in units
-  // of the tolerance band, i.e. the movement that stands out most from the spread between
-  // correct executions. The plain largest range picked UI-PRMD m07's right shoulder
-  // flexion (202 deg, inflated by wrap-arounds near its undefined pose, band 60 deg) over
-  // its abduction (127 deg, band 25 deg).
-  Eigen::VectorXd rom = internal::RangeOfMotion(t.mean_deg);
-  for (int a = 0; a < rom.size(); ++a)
-    rom[a] = t.alignment_weights[a] > 0 ? rom[a] / t.band_deg.col(a).mean() : -1;
-  int main = 0;
-  rom.maxCoeff(&main);
+  const int main = MainAngle(t);
   RepetitionResult result;
   result.main_angle = t.angles[main];
   const auto tcol = t.mean_deg.col(main);
@@ -253,7 +249,11 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
       y = y.cwiseMax(other);
     }
   }
-  const double range = t.rom_mean_deg[main];
+  // The range of every training repetition, correct or not (MotionTemplate::
+  // repetition_rom_deg): a poor repetition is still one. rom_mean_deg (correct ones only)
+  // put UI-PRMD m07's enter level at 74 deg above rest, above the 70 deg that an
+  // incorrect s08 execution reaches.
+  const double range = t.repetition_rom_deg.size() == t.num_angles() ? t.repetition_rom_deg[main] : t.rom_mean_deg[main];
   const int min_length = std::max(3, static_cast<int>(options.min_length_share * t.typical_frames));
   ScoreSegments(t, motion, s, FindCycles(y, range, options, min_length),
                 options, &result);

@@ -466,6 +466,21 @@ void MirrorToActiveSide(PreparedSeries* s) {
 
 }  // namespace
 
+int MainAngle(const MotionTemplate& t) {
+  const int d = t.num_angles();
+  KINEMO_CHECK_MSG(d > 0 && t.rom_mean_deg.size() == d && t.band_deg.cols() == d, "a built or loaded template");
+  const bool any_aligned = t.alignment_weights.size() == d && t.alignment_weights.maxCoeff() > 0.0;
+  int best = 0;
+  double best_ratio = -1.0;
+  for (int a = 0; a < d; ++a) {
+    if (any_aligned && !(t.alignment_weights[a] > 0.0)) continue;
+    // Bands are >= min_band_deg > 0 (ActionSpec::IsValid, ParseTemplateJson).
+    const double ratio = t.rom_mean_deg[a] / t.band_deg.col(a).mean();
+    if (ratio > best_ratio) best_ratio = ratio, best = a;
+  }
+  return best;
+}
+
 PreparedSeries PrepareSeries(const Motion& motion, const ActionSpec& spec,
                              const std::vector<std::string>& angle_names) {
   constexpr int kMinFrames = 3;
@@ -480,7 +495,10 @@ PreparedSeries PrepareSeries(const Motion& motion, const ActionSpec& spec,
   out.mean_confidence.resize(num);
   for (int a = 0; a < num; ++a) {
     int missing = 0;
-    for (int f = 0; f < angles.num_frames(); ++f) missing += !std::isfinite(angles.degrees(f, a));
+    // Missing = joints not seen; an angle undefined at the pose (features.h: NaN with the
+    // joints' confidence) is filled below like a gap but is no sign of poor tracking.
+    for (int f = 0; f < angles.num_frames(); ++f)
+      missing += !std::isfinite(angles.degrees(f, a)) && !(angles.confidence(f, a) > 0.0);
     out.missing_fraction[a] = static_cast<double>(missing) / angles.num_frames();
     out.mean_confidence[a] = angles.confidence.col(a).mean();
   }
@@ -527,6 +545,9 @@ MotionTemplate BuildTemplate(const std::vector<TrainingRecording>& recordings, c
   MotionTemplate t = FromCore(core, spec, spec_angles);
   t.incorrect_used = incorrect;
   t.subjects = SortedSubjects(recordings);
+  t.repetition_rom_deg = Eigen::VectorXd::Zero(t.num_angles());
+  for (const auto& r : recordings) t.repetition_rom_deg += internal::RangeOfMotion(r.series.degrees);
+  t.repetition_rom_deg /= static_cast<double>(recordings.size());
 
   // Features of the training recordings for calibration, cross-fitted by subject: each
   // subject's recordings are compared with a template built without that subject, so
@@ -738,6 +759,7 @@ std::string TemplateToJson(const MotionTemplate& t) {
   j["band_deg"] = MatrixToJson(t.band_deg);
   j["rom_mean_deg"] = VectorToJson(t.rom_mean_deg);
   j["rom_std_deg"] = VectorToJson(t.rom_std_deg);
+  j["repetition_rom_deg"] = VectorToJson(t.repetition_rom_deg);
   j["alignment_weights"] = VectorToJson(t.alignment_weights);
   j["typical_frames"] = t.typical_frames;
   j["recognition_threshold"] = t.recognition_threshold;
@@ -786,6 +808,10 @@ MotionTemplate ParseTemplateJson(const std::string& json_text, const std::string
   t.rom_mean_deg = VectorFromJson(j.value("rom_mean_deg", json()), k, "rom_mean_deg", source);
   t.rom_std_deg = VectorFromJson(j.value("rom_std_deg", json()), k, "rom_std_deg", source);
   if ((t.rom_std_deg.array() <= 0).any()) throw ParseError(source, {}, "rom_std_deg values must be > 0");
+  t.repetition_rom_deg = j.contains("repetition_rom_deg")
+                             ? VectorFromJson(j["repetition_rom_deg"], k, "repetition_rom_deg", source)
+                             : t.rom_mean_deg;
+  if ((t.repetition_rom_deg.array() < 0).any()) throw ParseError(source, {}, "repetition_rom_deg values must be >= 0");
   t.alignment_weights = VectorFromJson(j.value("alignment_weights", json()), k, "alignment_weights", source);
   if ((t.alignment_weights.array() < 0).any() || t.alignment_weights.sum() <= 0)
     throw ParseError(source, {}, "alignment_weights must be >= 0 with a positive sum");

@@ -135,7 +135,7 @@ struct Session::Impl {
   // movement itself (without lead-in and lead-out) ended at `stop_s`.
   void CloseRepetition(int end_frame, double stop_s, std::vector<Event>* events);
   double Level(double share) const { return Level(active_side, share); }
-  double Level(int side, double share) const { return sides[side].rest_deg + share * main_range_deg; }
+  double Level(int side, double share) const { return sides[side].rest_deg + share * segment_range_deg; }
   void TrimHistory(double now_s);
 
   std::shared_ptr<const eval::MotionTemplate> tmpl;
@@ -157,6 +157,8 @@ struct Session::Impl {
   // Angles.
   std::optional<signal::OneEuroFilter> filter;
   Eigen::VectorXd last_degrees;  // unwrapped, unfiltered; empty before the first
+  std::vector<bool> held;        // per angle: undefined at the pose, last value held
+  std::vector<bool> has_branch;  // per angle: eval::AngleInfo::branch_low_deg is set
   eval::AngleFeatureOptions angle_options;
   Motion angle_frame;  // one-frame scratch motion for eval::ComputeAngles
 
@@ -190,7 +192,8 @@ struct Session::Impl {
   std::array<Side, 2> sides;
   int num_sides = 1;
   int active_side = 0;  // the side of the current repetition (when phase != kIdle)
-  double main_range_deg = 0.0;  // range of motion of correct executions
+  double main_range_deg = 0.0;     // range of motion of correct executions
+  double segment_range_deg = 0.0;  // of every training repetition: the levels' scale
   double lead_in_s = 0.0, lead_out_s = 0.0;
   double typical_s = 0.0;       // the template's typical duration
   double movement_s = 0.0;      // the part of it between lead-in and lead-out
@@ -230,9 +233,11 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   // Which input joints the angles need (to tell tracked from untracked frames), and a
   // clear error now when the layout cannot provide them.
   std::vector<bool> needed(layout->num_joints(), false);
+  has_branch.assign(angle_names.size(), false);
   for (const auto& info : eval::AngleCatalogue()) {
-    if (std::find(angle_names.begin(), angle_names.end(), info.name) == angle_names.end())
-      continue;
+    const auto named = std::find(angle_names.begin(), angle_names.end(), info.name);
+    if (named == angle_names.end()) continue;
+    has_branch[named - angle_names.begin()] = info.branch_low_deg.has_value();
     for (const CoreJoint joint : info.joints) {
       const CoreJointSource& source = layout->core(joint);
       if (!source.available())
@@ -287,25 +292,19 @@ Session::Impl::Impl(std::shared_ptr<const eval::MotionTemplate> t, LayoutPtr inp
   max_match_samples = static_cast<int>(std::ceil(options.max_duration_factor * typical));
   typical_s = typical / rate_hz;
 
-  // The main angle: the one driving the warping path that moves most in units of its
-  // tolerance band (a large range measured against a wide band, as for an angle that is
-  // ill-defined at rest, is a poor timing signal).
-  const bool any_aligned = tmpl->alignment_weights.size() == d && tmpl->alignment_weights.maxCoeff() > 0.0;
-  const bool have_rom = tmpl->rom_mean_deg.size() == d;
-  double best = -1.0;
-  for (int a = 0; a < d; ++a) {
-    if (any_aligned && !(tmpl->alignment_weights[a] > 0.0)) continue;
-    const auto column = tmpl->mean_deg.col(a);
-    const double range = have_rom ? tmpl->rom_mean_deg[a] : column.maxCoeff() - column.minCoeff();
-    const double ratio = range / std::max(kMinBandDeg, tmpl->band_deg.col(a).mean());
-    if (ratio > best) best = ratio, main_angle = a, main_range_deg = range;
-  }
+  // The main angle: eval's (MainAngle), so live and offline counting time repetitions on
+  // the same angle. Its levels are shares of the range of every training repetition,
+  // correct or not (MotionTemplate::repetition_rom_deg), as eval::SegmentRepetitions'.
+  main_angle = eval::MainAngle(*tmpl);
+  main_range_deg = tmpl->rom_mean_deg[main_angle];
+  segment_range_deg = tmpl->repetition_rom_deg.size() == d ? tmpl->repetition_rom_deg[main_angle] : main_range_deg;
   const auto main = tmpl->mean_deg.col(main_angle);
-  if (!(main_range_deg >= kMinRangeOfMotionDeg))
+  if (!(std::min(main_range_deg, segment_range_deg) >= kMinRangeOfMotionDeg))
     throw InvalidArgument(fmt::format("stream session: the main angle {} of template '{}' moves "
                                       "{:.1f} degrees; at least {} are needed to segment "
                                       "repetitions",
-                                      angle_names[main_angle], tmpl->spec.id, main_range_deg,
+                                      angle_names[main_angle], tmpl->spec.id,
+                                      std::min(main_range_deg, segment_range_deg),
                                       kMinRangeOfMotionDeg));
   main_rises = main.maxCoeff() - main[0] >= main[0] - main.minCoeff();
   // The template's own rest before and after the movement (frames within rest_share of its
@@ -448,10 +447,28 @@ bool Session::Impl::ComputeAngles(const Eigen::Matrix3Xd& joints,
   angle_frame.AppendFrame(joints, confidences, 0.0);
   const eval::AngleSeries series = eval::ComputeAngles(angle_frame, angle_names, angle_options);
   *degrees = series.degrees.row(0).transpose();
-  if (!degrees->allFinite()) return false;
-  // Planar angles come in (-180, 180]; keep each continuous with the previous frame (or,
-  // at the start, nearest to the template's first frame), as eval unwraps whole series.
+  // An angle undefined at this pose (features.h: NaN although its joints were seen, e.g.
+  // shoulder flexion with the arm sideways) holds its last value (or the template's
+  // first) instead of making the frame untracked, as eval fills it from its neighbours.
+  if (held.size() != static_cast<size_t>(degrees->size())) held.assign(degrees->size(), false);
   for (int a = 0; a < degrees->size(); ++a) {
+    const bool undefined = !std::isfinite((*degrees)[a]) && series.confidence(0, a) > 0.0;
+    if (!undefined) continue;
+    (*degrees)[a] = last_degrees.size() ? last_degrees[a] : tmpl->mean_deg(0, a);
+    held[a] = true;
+  }
+  if (!degrees->allFinite()) return false;
+  // Planar angles come in (-180, 180], or on an angle's declared branch; keep each
+  // continuous with the previous frame (or, at the start, nearest to the template's first
+  // frame), as eval unwraps whole series. An angle with a declared branch that resumes
+  // after an undefined stretch stays on its branch, as eval restarts it there.
+  for (int a = 0; a < degrees->size(); ++a) {
+    const bool resumes = held[a] && series.confidence(0, a) > 0.0 &&
+                         std::isfinite(series.degrees(0, a));
+    if (resumes) {
+      held[a] = false;
+      if (has_branch[a]) continue;
+    }
     const double reference = last_degrees.size() ? last_degrees[a] : tmpl->mean_deg(0, a);
     (*degrees)[a] += 360.0 * std::round((reference - (*degrees)[a]) / 360.0);
   }

@@ -125,6 +125,45 @@ TEST(ComputeAngles, ShoulderFlexionForwardAndOverheadDoesNotWrap) {
   }
 }
 
+TEST(ComputeAngles, ShoulderFlexionIsUndefinedSidewaysAndComesBackToZero) {
+  // Right arm abducted in the frontal plane up to overhead and down again, 10 deg in front
+  // of the plane on the way up and 10 deg behind it on the way down (UI-PRMD m07 s09 does
+  // this). The sagittal projection passes through zero with the arm sideways: flexion is
+  // undefined there (NaN, the joints' confidence kept), and after the overhead stretch it
+  // comes back to 0 on its anatomical branch, not to 360 the other way round.
+  std::vector<Pose> poses;
+  std::vector<double> abduction_deg, off_plane_deg;
+  for (int deg = 0; deg <= 180; deg += 5) abduction_deg.push_back(deg), off_plane_deg.push_back(10);
+  for (int deg = 175; deg >= 0; deg -= 5) abduction_deg.push_back(deg), off_plane_deg.push_back(-10);
+  for (size_t k = 0; k < abduction_deg.size(); ++k) {
+    Pose q = StandingPose();
+    const double a = abduction_deg[k] * M_PI / 180.0, b = off_plane_deg[k] * M_PI / 180.0;
+    q[CoreJoint::kRightElbow] = Eigen::Vector3d(-0.2, 1.5, 0) +
+                                0.3 * Eigen::Vector3d(-std::sin(a) * std::cos(b), -std::cos(a), std::sin(a) * std::sin(b));
+    poses.push_back(q);
+  }
+  const AngleSeries s = ComputeAngles(MotionOf(poses), {"right_shoulder_flexion"});
+  int undefined = 0;
+  for (int k = 0; k < s.num_frames(); ++k) {
+    // Defined exactly where the projection is at least half the arm (the gate).
+    const double a = abduction_deg[k] * M_PI / 180.0, b = off_plane_deg[k] * M_PI / 180.0;
+    const double share = std::hypot(std::cos(a), std::sin(a) * std::sin(b));
+    if (std::abs(share - 0.5) < 1e-3) continue;  // on the gate itself either is right
+    if (share < 0.5) {
+      EXPECT_TRUE(std::isnan(s.degrees(k, 0))) << k;
+      EXPECT_GT(s.confidence(k, 0), 0.0) << k << ": undefined, not missing";
+      ++undefined;
+      continue;
+    }
+    ASSERT_TRUE(std::isfinite(s.degrees(k, 0))) << k;
+    EXPECT_GT(s.degrees(k, 0), -90.0) << k;
+    EXPECT_LE(s.degrees(k, 0), 270.0) << k;
+  }
+  EXPECT_GT(undefined, 0);
+  EXPECT_NEAR(s.degrees(0, 0), 0.0, kTolDeg);
+  EXPECT_NEAR(s.degrees(s.num_frames() - 1, 0), 0.0, kTolDeg);
+}
+
 TEST(ComputeAngles, KneeAndHipFlexionInASquat) {
   Pose q = StandingPose();
   // Thighs horizontal forward, shins vertical: hip flexion 90, knee flexion 90.

@@ -2,6 +2,7 @@
 // recordings (data/ui-prmd: m01 deep squat and m07 shoulder abduction, s01-s10, e01-e02).
 // Templates come from subjects s01-s07; s08-s10 are held out.
 #include <filesystem>
+#include <optional>
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>
@@ -35,11 +36,15 @@ const ActionSpec& SpecFor(const std::string& movement) {
   return movement == "m01" ? m01 : m07;
 }
 
-const MotionTemplate& TemplateFor(const std::string& movement) {
+// The template of `movement` from s01-s07 with its shipped spec; `mirrored`, when given,
+// overrides the spec's mirror_to_active_side (true: either arm counts).
+const MotionTemplate& TemplateFor(const std::string& movement, std::optional<bool> mirrored = std::nullopt) {
   static std::map<std::string, MotionTemplate> cache;
-  auto it = cache.find(movement);
+  const std::string key = movement + (mirrored ? (*mirrored ? ":mirrored" : ":one-sided") : "");
+  auto it = cache.find(key);
   if (it != cache.end()) return it->second;
-  const ActionSpec& spec = SpecFor(movement);
+  ActionSpec spec = SpecFor(movement);
+  if (mirrored) spec.mirror_to_active_side = *mirrored;
   std::vector<std::string> angles;
   for (const auto& a : spec.angles) angles.push_back(a.name);
   std::vector<TrainingRecording> recs;
@@ -48,7 +53,7 @@ const MotionTemplate& TemplateFor(const std::string& movement) {
       for (bool correct : {true, false})
         recs.push_back({PrepareSeries(Read(movement, s, e, correct), spec, angles), correct, fmt::format("s{:02d}", s),
                         fmt::format("e{:02d}", e), ""});
-  return cache.emplace(movement, BuildTemplate(recs, spec)).first->second;
+  return cache.emplace(key, BuildTemplate(recs, spec)).first->second;
 }
 
 TEST(RealData, HeldOutVerdictsBeatChance) {
@@ -85,7 +90,11 @@ TEST(RealData, RecognizesHeldOutRecordings) {
 // Failed while the recognition threshold was mean + 3 sd of the correct training
 // distances: a few far correct recordings inflated the sd (m07 threshold 14.1 against
 // squat distances ~3.2); now median + 3 robust sd (template.cc).
+// s10 raises the left arm, turned onto the template's side by the shipped m07 spec
+// (mirror_to_active_side). (A one-sided template accepted it only while its right
+// shoulder flexion band was inflated by wrap-arounds, see the next test.)
 TEST(RealData, RejectsAMovementOutsideTheLibrary) {
+  ASSERT_TRUE(SpecFor("m07").mirror_to_active_side);
   const std::vector<MotionTemplate> library = {TemplateFor("m07")};
   const RecognitionResult r = Recognize(library, Read("m01", 9, 1, true));
   EXPECT_EQ(r.best, -1);
@@ -95,12 +104,18 @@ TEST(RealData, RejectsAMovementOutsideTheLibrary) {
 }
 
 // s09 e01's right shoulder flexion (a sagittal-plane projection, undefined while the arm
-// is in the frontal plane) comes down from 180 deg through 270 to 352 instead of back to
-// 0: the unwrapped series took the other way round. Accepted by the two-sided m07
-// template (wide bands); with "mirror_to_active_side" on for m07 it is at distance 4.7
-// against the threshold 2.0 (fails). Needs flexion gated on the projected length.
+// is in the frontal plane) came down from 180 deg through 270 to 352 instead of back to
+// 0. Accepted then only by the one-sided m07 template (wide bands); the mirrored one put
+// it at distance 4.7 against the threshold 2.0. Flexion is now undefined while the arm's
+// sagittal projection is shorter than half the arm and restarts on its anatomical branch
+// (features.cc, kMinProjectedArmShare).
 TEST(RealData, AcceptsARecordingWhoseFlexionUnwrapsTheOtherWay) {
-  EXPECT_EQ(Recognize({TemplateFor("m07")}, Read("m07", 9, 1, true)).best, 0);
+  const AngleSeries a = ComputeAngles(Read("m07", 9, 1, true), {"right_shoulder_flexion"});
+  const Eigen::Index last = a.num_frames() - 1;
+  ASSERT_TRUE(std::isfinite(a.degrees(last, 0)));
+  EXPECT_LT(std::abs(a.degrees(last, 0)), 30.0) << "the arm hangs again at the end";
+  for (bool mirrored : {false, true})
+    EXPECT_EQ(Recognize({TemplateFor("m07", mirrored)}, Read("m07", 9, 1, true)).best, 0) << mirrored;
 }
 
 Motion Concatenate(const std::vector<Motion>& parts) {
@@ -147,11 +162,11 @@ TEST(RealData, PlacesConcatenatedRepetitionsBySubsequenceDtw) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kSubsequenceDtw, /*check_placement=*/true, {"m01"});
 }
 
-// KNOWN FAILING on m07: the s09 recordings' right shoulder flexion unwraps the other way
-// round (see AcceptsARecordingWhoseFlexionUnwrapsTheOtherWay) and s10 raises the left arm.
-// With mirror_to_active_side on and the flexion weight set to zero by hand (a diagnostic,
-// not shipped) 5 of 6 were found; 2 of 6 with mirroring alone.
-TEST(RealData, DISABLED_CountsConcatenatedM07RepetitionsBySubsequenceDtw) {
+// Failed (2 of 6) while s09's right shoulder flexion unwrapped the other way round (see
+// AcceptsARecordingWhoseFlexionUnwrapsTheOtherWay) and then (5 of 6) while a match of the
+// recording and one of its mirror could not share a boundary frame. s10 raises the left
+// arm (the shipped m07 spec mirrors it).
+TEST(RealData, CountsConcatenatedM07RepetitionsBySubsequenceDtw) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kSubsequenceDtw, /*check_placement=*/true, {"m07"});
 }
 
@@ -162,12 +177,9 @@ TEST(RealData, CountsConcatenatedRepetitionsByCycles) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kCycles, /*check_placement=*/true, {"m01"});
 }
 
-// KNOWN FAILING (4 of 6): s10 raises the left arm, the m07 template the right. Passes with
-// "mirror_to_active_side": true in actions/uiprmd_m07_shoulder_abduction.json (then
-// either side counts), which is off for m07 only because the live segmenter's tests
-// (tests/stream/session_test.cc, tests/server/server_test.cc, other owners) then find 7
-// of 8 and 3 of 4 repetitions on s08/s09 streams.
-TEST(RealData, DISABLED_CountsConcatenatedM07RepetitionsByCycles) {
+// s10 raises the left arm, the m07 training subjects the right: with a one-sided template
+// 4 of 6 are found, with the shipped (mirrored, either side counts) one 6.
+TEST(RealData, CountsConcatenatedM07RepetitionsByCycles) {
   ExpectSixConcatenatedRepetitions(RepetitionMethod::kCycles, /*check_placement=*/true, {"m07"});
 }
 

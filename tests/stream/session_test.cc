@@ -31,8 +31,12 @@ class SessionTest : public ::testing::Test {
   static void SetUpTestSuite() {
     shoulder_ = std::make_shared<const eval::MotionTemplate>(
         BuildTestTemplate("m07", "uiprmd_m07_shoulder_abduction.json"));
+    one_sided_ = std::make_shared<const eval::MotionTemplate>(
+        BuildTestTemplate("m07", "uiprmd_m07_shoulder_abduction.json", /*mirror_to_active_side=*/false));
   }
-  static std::shared_ptr<const eval::MotionTemplate> shoulder_;
+  // The shipped m07 spec (either arm counts: mirror_to_active_side) and the same spec
+  // made one-sided (only the training subjects' right arm counts).
+  static std::shared_ptr<const eval::MotionTemplate> shoulder_, one_sided_;
 
   // Pushes every frame; returns the results and appends Finish() events to the last one.
   static std::vector<FrameResult> Replay(Session* session, const Motion& motion) {
@@ -51,7 +55,7 @@ class SessionTest : public ::testing::Test {
   }
   static inline std::size_t session_finish_events_ = 0;  // events of the last Replay's Finish()
 };
-std::shared_ptr<const eval::MotionTemplate> SessionTest::shoulder_;
+std::shared_ptr<const eval::MotionTemplate> SessionTest::shoulder_, SessionTest::one_sided_;
 
 FrameInput InputOf(const Motion& motion, int f) {
   FrameInput input;
@@ -137,9 +141,9 @@ TEST_F(SessionTest, CountsAndJudgesHeldOutRepetitionsLikeOfflineEvaluation) {
 }
 
 TEST_F(SessionTest, StandingStillOrMovingTheOtherArmIsNotARepetition) {
-  // s10 performs m07 with the left arm; the template (s01-s07) moves the right one.
+  // s10 performs m07 with the left arm; the one-sided template (s01-s07) moves the right.
   const Motion other_arm = ReadUiPrmd("m07", 10, 1, true);
-  Session session(shoulder_, other_arm.layout_ptr());
+  Session session(one_sided_, other_arm.layout_ptr());
   Replay(&session, other_arm);
   EXPECT_EQ(session.Summary().repetitions.size(), 0u);
   // Ten seconds of the first frame held still.
@@ -178,7 +182,7 @@ TEST_F(SessionTest, MirroredSpecCountsEitherSideAndJudgesLikeOfflineEvaluation) 
         << "repetition " << i + 1 << ": live score " << reps[i].score << ", offline " << offline.score;
   }
   // Without mirroring the left-arm repetitions are not counted (the test above).
-  Session one_sided(shoulder_, stream.layout_ptr());
+  Session one_sided(one_sided_, stream.layout_ptr());
   Replay(&one_sided, stream);
   EXPECT_EQ(one_sided.Summary().repetitions.size(), 1u);
 }

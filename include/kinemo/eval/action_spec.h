@@ -122,7 +122,8 @@ struct ActionSpec {
   // right). When true, PrepareSeries mirrors every recording whose left-side angles move
   // more than their right-side partners (MirrorAngleName), so every series is "right
   // side active". Off by default: for two-sided movements (squat) the side that moves
-  // more is chance, and mirroring would only shuffle left and right.
+  // more is chance, and mirroring would only shuffle left and right. On for UI-PRMD m07
+  // and m10.
   bool mirror_to_active_side = false;
 
   bool IsValid(std::string* error) const;

@@ -9,7 +9,14 @@
 //
 // Missing data: an angle is missing (NaN, confidence 0) in a frame where any joint it needs
 // is missing or below `min_confidence` - never a number computed from a guessed joint.
-// Planar angles (atan2) are unwrapped over time, so a series never jumps by 360 deg.
+// Undefined at a pose: an upper-arm angle measured in a body plane (shoulder flexion, the
+// plane of elevation) is NaN while the arm's projection onto that plane is shorter than
+// half the arm, with the joints' confidence kept (> 0), so callers can tell "not seen"
+// from "seen, but the angle means nothing here" (eval fills such frames from their
+// neighbours, the live session holds the last value).
+// Planar angles (atan2) are unwrapped over time, so a series never jumps by 360 deg; an
+// angle with a declared branch (AngleInfo::branch_low_deg) restarts on that branch after
+// every gap instead of being carried across it.
 #pragma once
 
 #include <optional>
@@ -27,8 +34,10 @@ namespace kinemo::eval {
 // Joint-angle time series: one row per frame, one column per named angle.
 struct AngleSeries {
   std::vector<std::string> names;
-  Eigen::MatrixXd degrees;     // frames x angles, NaN = missing
-  Eigen::MatrixXd confidence;  // frames x angles: min confidence of the joints used, 0 = missing
+  Eigen::MatrixXd degrees;     // frames x angles, NaN = missing or undefined at the pose
+  // frames x angles: min confidence of the joints used; 0 = missing. NaN degrees with a
+  // confidence > 0 = undefined at this pose (the joints were seen).
+  Eigen::MatrixXd confidence;
   std::vector<double> times_s;
   double rate_hz = 0.0;
 
@@ -42,6 +51,11 @@ struct AngleInfo {
   std::string name;         // e.g. "left_shoulder_abduction"
   std::string description;  // what 0 and positive mean
   std::vector<CoreJoint> joints;  // core joints it needs
+  // Planar angles whose 360-deg seam lies outside the joint's anatomical range: every run
+  // of present frames (the whole series, or the part after a gap) starts in
+  // (branch_low_deg, branch_low_deg + 360] and is unwrapped within the run. Without one,
+  // a series is unwrapped across gaps and its median put in (-180, 180].
+  std::optional<double> branch_low_deg;
 };
 
 // Every named angle, in a stable order:
@@ -49,7 +63,9 @@ struct AngleInfo {
 //   {left,right}_shoulder_elevation angle between upper arm and trunk-down (eq. 12); 0 = arm
 //                                   hanging, 90 = horizontal, 180 = overhead
 //   {left,right}_shoulder_abduction upper arm in the thorax frontal plane; + = outward
-//   {left,right}_shoulder_flexion   upper arm in the thorax sagittal plane; + = forward
+//   {left,right}_shoulder_flexion   upper arm in the thorax sagittal plane; + = forward;
+//                                   undefined while the arm is within 30 deg of the
+//                                   trunk's left-right axis; branch (-90, 270]
 //   {left,right}_hip_flexion        thigh in the pelvis sagittal plane; + = forward
 //   {left,right}_hip_abduction      thigh in the pelvis frontal plane; + = outward
 //   {left,right}_knee_flexion       180 - angle at the knee; 0 = straight leg
@@ -58,7 +74,7 @@ struct AngleInfo {
 //   trunk_rotation                  shoulder line vs hip line about the trunk axis
 //   neck_flexion                    neck->head vs trunk up in the sagittal plane; + = forward
 //   {left,right}_shoulder_plane_of_elevation  raised upper arm's direction in the thorax
-//                                   transverse plane; 0 = sideways, +90 = forward; missing
+//                                   transverse plane; 0 = sideways, +90 = forward; undefined
 //                                   below 30 deg of elevation
 // Also accepted: "angle:<a>,<b>,<c>" with core joint names = the angle at b between a and c.
 const std::vector<AngleInfo>& AngleCatalogue();

@@ -1,9 +1,10 @@
 // Repetitions: segmenting a continuous recording into repetitions of a template's
 // movement, counting and scoring each.
 //
-// Method: the main angle's cycles (the template angle with the largest range of motion
-// among those that drive the warping path). A repetition is a peak of the main angle that
-// rises at least `enter_share` of the template's range of motion above its *local* rest
+// Method: the main angle's cycles (eval::MainAngle, template.h: the largest range of motion in
+// band units among the angles that drive the warping path). A repetition is a peak of the main angle that
+// rises at least `enter_share` of the main angle's range of motion over every training
+// repetition, correct or not (MotionTemplate::repetition_rom_deg), above its *local* rest
 // level (prominence, FindCycles) and is separated from the next by a return to within
 // `exit_share` of rest (hysteresis, so a wobble at the top does not count twice); its
 // bounds are where the angle reaches the foot of the slopes around the peak. Each segment
@@ -41,9 +42,10 @@ RepetitionMethod RepetitionMethodFromString(std::string_view name);  // throws I
 
 struct RepetitionOptions {
   RepetitionMethod method = RepetitionMethod::kCycles;
-  // Hysteresis levels as shares of the template's main-angle range of motion above the
-  // local rest level (FindCycles). 0.5 / 0.25: a repetition must reach at least half the
-  // template's range; a partial movement below that is not counted. A single rest level
+  // Hysteresis levels as shares of the main angle's range of motion over the training
+  // repetitions, correct and incorrect (MotionTemplate::repetition_rom_deg), above the
+  // local rest level (FindCycles). 0.5 / 0.25: a repetition must reach at least half of
+  // that range; a partial movement below that is not counted. A single rest level
   // for the whole recording (its 5th percentile, before) merged adjacent repetitions of
   // people whose rest postures differ (tests/eval/real_data_test.cc).
   double enter_share = 0.5;

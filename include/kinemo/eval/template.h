@@ -45,6 +45,13 @@ struct MotionTemplate {
   Eigen::MatrixXd mean_deg;          // template frames x angles
   Eigen::MatrixXd band_deg;          // per-frame spread, same shape, >= min_band_deg
   Eigen::VectorXd rom_mean_deg, rom_std_deg;  // range of motion of correct executions
+  // Per angle, the mean range of motion of every training recording, correct and
+  // incorrect: how far a repetition moves, done well or not. The scale of repetition
+  // segmentation (repetitions.h, stream::Session), which must count a poor repetition
+  // (UI-PRMD's incorrect m07 executions raise the arm 70-100 deg against 148 deg of the
+  // correct ones) as well as a good one. Templates saved before it existed load with
+  // rom_mean_deg here.
+  Eigen::VectorXd repetition_rom_deg;
   Eigen::VectorXd alignment_weights; // per angle, for the shared (dependent) warping path
   double typical_frames = 0;         // median length of the accepted recordings
   // Recognition (recognition.h): a recording farther than this (RecognitionDistance) is
@@ -63,6 +70,16 @@ struct MotionTemplate {
   // The model that applies: personal_model for a personal template, else model.
   const ScoreModel& active_model() const { return personal ? personal_model : model; }
 };
+
+// The template's main angle (an index into `angles`): among the angles that drive the
+// shared warping path (alignment_weights > 0; every angle when none does), the one whose
+// range of motion (rom_mean_deg) is largest in units of its mean tolerance band - the
+// movement that stands out most from the spread between correct executions. (The plain
+// largest range picked UI-PRMD m07's right shoulder flexion while it wrapped near its
+// undefined pose: 202 deg against a 60 deg band, over abduction's 127 against 25.) It
+// times repetitions (repetitions.h, stream::Session) and names the movement's phases
+// (evaluate.h).
+int MainAngle(const MotionTemplate& t);
 
 // Angle series ready for comparison: the spec's angles, filtered, resampled to the spec's
 // rate, short gaps filled. `missing_fraction` per angle says how much of each was missing

@@ -24,7 +24,7 @@
 // left-side segment as it mirrors a recording.
 //
 // Latency: results are causal. A repetition is reported started when its main angle has
-// risen past `enter_share` of the template's range (its start frame, found by looking
+// risen past `enter_share` of its training range (its start frame, found by looking
 // back, precedes that frame), and ended once the angle is back at rest plus the template's
 // own closing rest time (`lead-out`, from the template: about 0.2 s for m07), because a
 // segment includes the rest that a recorded repetition includes. Nothing else looks ahead.
@@ -89,14 +89,15 @@ struct SessionOptions {
   // Frames used to estimate the subject's bone lengths before the fitter starts (the
   // fitter needs fixed lengths; median over the first confident frames). 15 = 0.5 s.
   int bone_length_frames = 15;
-  // Repetition segmentation on the main angle (see the top of this file), in shares of the
-  // template's main-angle range of motion (MotionTemplate::rom_mean_deg) above the rest
-  // level (the lowest filtered value since the previous repetition). A movement is
+  // Repetition segmentation on the main angle (eval::MainAngle; see the top of this file),
+  // in shares of the main angle's range of motion over every training repetition, correct
+  // and incorrect (MotionTemplate::repetition_rom_deg: a poor repetition is still one),
+  // above the rest level (the lowest filtered value since the previous repetition). A movement is
   // confirmed when the angle rises above `enter_share`, is on its way back below
   // `exit_share`, and has stopped when it is back within `rest_share`; its start is the
   // last frame before the confirmation within `rest_share` of rest. 0.5 / 0.25 are
-  // eval::RepetitionOptions' enter/exit shares (a movement must reach half the template's
-  // range, as offline counting requires). 0.1: the boundaries sit where the movement
+  // eval::RepetitionOptions' enter/exit shares (a movement must reach half that range, as
+  // offline counting requires). 0.1: the boundaries sit where the movement
   // leaves rest; Kinect v2 angle noise (a few degrees) is well below a tenth of a range
   // of motion of 100+ degrees, and the same share measured on the template gives the rest
   // it keeps before and after the movement (its lead-in and lead-out), which every
