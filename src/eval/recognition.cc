@@ -132,13 +132,14 @@ Eigen::MatrixXd ResampleRows(const Eigen::MatrixXd& x, int frames) {
 
 }  // namespace
 
-Eigen::MatrixXd ExemplarRecognizer::Unscaled(const Motion& motion) const {
+Eigen::MatrixXd ExemplarRecognizer::Unscaled(const Motion& motion, bool to_active_side) const {
   ActionSpec spec = ActionSpec::Generic();  // default filter and rate; the angles are ours
+  spec.mirror_to_active_side = to_active_side;
   return ResampleRows(PrepareSeries(motion, spec, angles_).degrees, options_.resampled_frames);
 }
 
-Eigen::MatrixXd ExemplarRecognizer::Describe(const Motion& motion) const {
-  return Unscaled(motion).array().rowwise() * inverse_scale_.array();
+Eigen::MatrixXd ExemplarRecognizer::Describe(const Motion& motion, bool to_active_side) const {
+  return Unscaled(motion, to_active_side).array().rowwise() * inverse_scale_.array();
 }
 
 ExemplarRecognizer::ExemplarRecognizer(const std::vector<LabelledRecording>& exemplars,
@@ -151,7 +152,7 @@ ExemplarRecognizer::ExemplarRecognizer(const std::vector<LabelledRecording>& exe
   std::vector<Eigen::MatrixXd> series;
   for (const auto& e : exemplars) {
     if (e.motion == nullptr) throw InvalidArgument("exemplar recognition: null motion for label '" + e.label + "'");
-    series.push_back(Unscaled(*e.motion));
+    series.push_back(Unscaled(*e.motion, e.mirror_to_active_side));
     labels_.push_back(e.label);
   }
   // Pooled standard deviation per angle over every exemplar frame.
@@ -171,7 +172,14 @@ ExemplarRecognizer::ExemplarRecognizer(const std::vector<LabelledRecording>& exe
   }
   for (auto& s : series) s = s.array().rowwise() * inverse_scale_.array();
   if (options.calibrate_rejection) CalibrateRejection(exemplars, series);
-  library_ = std::make_unique<const dtw::TemplateLibrary>(std::move(series));
+  std::array<std::vector<Eigen::MatrixXd>, 2> parts;
+  for (size_t e = 0; e < series.size(); ++e) {
+    const int k = exemplars[e].mirror_to_active_side ? 1 : 0;
+    parts[k].push_back(std::move(series[e]));
+    members_[k].push_back(static_cast<int>(e));
+  }
+  for (int k = 0; k < 2; ++k)
+    if (!parts[k].empty()) libraries_[k] = std::make_unique<const dtw::TemplateLibrary>(std::move(parts[k]));
 }
 
 dtw::DtwOptions ExemplarRecognizer::DtwSettings() const {
@@ -219,14 +227,26 @@ ExemplarMatch ExemplarRecognizer::Recognize(const Motion& motion) const {
   o.dtw.window = dtw::WindowKind::kSakoeChiba;
   o.dtw.band_fraction = options_.band_fraction;
   o.k = 1;
-  const Eigen::MatrixXd q = Describe(motion);
-  const dtw::SearchResult r = library_->Search(q, o);
   ExemplarMatch m;
-  m.search = r.summary;
-  if (r.neighbors.empty()) return m;
-  m.best = r.neighbors.front().index;
+  // The query as recorded against the two-sided exemplars and turned to its active side
+  // against the one-sided ones; both sums D are over the same scaled angles and length,
+  // so the nearer of the two is the nearest exemplar.
+  for (int k = 0; k < 2; ++k) {
+    if (!libraries_[k]) continue;
+    const dtw::SearchResult r = libraries_[k]->Search(Describe(motion, k == 1), o);
+    m.search.num_templates += r.summary.num_templates;
+    m.search.pruned_by_lb_kim += r.summary.pruned_by_lb_kim;
+    m.search.pruned_by_lb_keogh += r.summary.pruned_by_lb_keogh;
+    m.search.abandoned_dtw += r.summary.abandoned_dtw;
+    m.search.full_dtw += r.summary.full_dtw;
+    if (r.neighbors.empty()) continue;
+    if (m.best < 0 || r.neighbors.front().distance < m.distance) {
+      m.best = members_[k][r.neighbors.front().index];
+      m.distance = r.neighbors.front().distance;
+    }
+  }
+  if (m.best < 0) return m;
   m.nearest_label = labels_[m.best];
-  m.distance = r.neighbors.front().distance;
   m.threshold = Threshold(m.nearest_label);
   m.rejected = options_.rejection_factor > 0 && m.distance > m.threshold * options_.rejection_factor;
   m.label = m.rejected ? "" : m.nearest_label;

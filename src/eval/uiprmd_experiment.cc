@@ -120,6 +120,8 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
   UiPrmdExperimentResult result;
   // fold templates per movement and test subject, for recognition
   std::map<std::string, std::map<std::string, MotionTemplate>> fold_templates;
+  // per movement, whether its spec mirrors recordings to the active side (for exemplars)
+  std::map<std::string, bool> one_sided;
   std::vector<std::string> movements(found.begin(), found.end());
   for (const auto& movement : movements) {
     MovementResult mr;
@@ -130,6 +132,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
     if (options.adjust_spec) options.adjust_spec(&spec);
     mr.spec_id = spec.id;
     mr.generic = generic;
+    one_sided[movement] = spec.mirror_to_active_side;
     std::vector<std::string> angles;
     for (const auto& a : spec.angles) angles.push_back(a.name);
     std::vector<const Recording*> mine;
@@ -241,7 +244,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
     auto& rec = result.recognition;
     start(&rec, "nearest fold template (one per movement), no rejection");
     auto& ex = result.exemplar_recognition;
-    start(&ex, "1-nearest-neighbour over every training subject's correct recordings (exemplar recognition), no rejection");
+    start(&ex, "1-nearest-neighbour over every training subject's correct recordings (exemplar recognition; exemplars and queries of one-sided movements turned to their active side), no rejection");
     const int nm = static_cast<int>(movements.size());
     for (const auto& s : subjects) {
       std::vector<MotionTemplate> library;
@@ -256,7 +259,7 @@ UiPrmdExperimentResult RunUiPrmdExperiment(const UiPrmdExperimentOptions& option
       // Exemplars: the training subjects' correct recordings, labelled by movement.
       std::vector<LabelledRecording> exemplars;
       for (const auto& r : recordings)
-        if (r.subject != s && r.correct) exemplars.push_back({r.movement, &r.motion, r.subject});
+        if (r.subject != s && r.correct) exemplars.push_back({r.movement, &r.motion, r.subject, one_sided[r.movement]});
       const ExemplarRecognizer exemplar(exemplars);
       RecognitionOptions ro;
       ro.rejection_factor = 0;  // forced choice, as the paper's recognition rate

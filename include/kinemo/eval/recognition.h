@@ -2,6 +2,7 @@
 // with a rejection option ("none of these").
 #pragma once
 
+#include <array>
 #include <limits>
 #include <map>
 #include <memory>
@@ -97,6 +98,12 @@ struct LabelledRecording {
   // rejection threshold is calibrated: a new person is farther from the exemplars than a
   // person's own second repetition. Empty = a group of its own.
   std::string group;
+  // A one-sided movement (its spec's ActionSpec::mirror_to_active_side): the exemplar is
+  // kept with its active side on the right (PrepareSeries' mirroring), and a query is
+  // turned the same way before it is compared with such exemplars, so a left-arm execution
+  // is matched with right-arm ones of the same movement rather than with left-arm ones of
+  // another (UI-PRMD: 36 of s10's left-arm m07 recordings were recognised as m10).
+  bool mirror_to_active_side = false;
 };
 
 struct ExemplarMatch {
@@ -118,16 +125,17 @@ class ExemplarRecognizer {
   ExemplarRecognizer(const std::vector<LabelledRecording>& exemplars, const ExemplarOptions& options = {});
 
   ExemplarMatch Recognize(const Motion& motion) const;
-  int size() const { return library_->size(); }
+  int size() const { return static_cast<int>(labels_.size()); }
   // The calibrated rejection threshold of `label` (+inf when not calibrated).
   double Threshold(const std::string& label) const;
   const std::vector<std::string>& angles() const { return angles_; }
 
-  // The scaled, resampled series of `motion` as the search compares it (for tests).
-  Eigen::MatrixXd Describe(const Motion& motion) const;
+  // The scaled, resampled series of `motion` as the search compares it with two-sided
+  // exemplars, or (`to_active_side`) with one-sided ones (for tests).
+  Eigen::MatrixXd Describe(const Motion& motion, bool to_active_side = false) const;
 
  private:
-  Eigen::MatrixXd Unscaled(const Motion& motion) const;
+  Eigen::MatrixXd Unscaled(const Motion& motion, bool to_active_side) const;
   dtw::DtwOptions DtwSettings() const;
   void CalibrateRejection(const std::vector<LabelledRecording>& exemplars, const std::vector<Eigen::MatrixXd>& series);
 
@@ -136,7 +144,10 @@ class ExemplarRecognizer {
   std::vector<std::string> labels_;
   std::map<std::string, double> thresholds_;  // calibrate_rejection
   Eigen::RowVectorXd inverse_scale_;
-  std::unique_ptr<const dtw::TemplateLibrary> library_;  // holds a mutex: not movable
+  // Two-sided exemplars as recorded ([0]) and one-sided ones turned to their active side
+  // ([1]); null when there are none. `members_[k]` maps library k's index to the exemplar's.
+  std::array<std::unique_ptr<const dtw::TemplateLibrary>, 2> libraries_;  // hold a mutex: not movable
+  std::array<std::vector<int>, 2> members_;
 };
 
 }  // namespace kinemo::eval
