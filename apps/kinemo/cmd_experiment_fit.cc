@@ -787,7 +787,6 @@ int RunExperiment(const ExperimentArgs& args) {
     md << "## 5. A raw vs fitted frame\n\n![raw vs fitted](" << svg.string() << ")\n\nFile: `"
        << svg.string() << "` (written by this command).\n";
   }
-  fs::create_directories(fs::path(args.results).parent_path());
   std::ofstream out(args.results);
   out << md.str();
   if (!out) throw IoError(fmt::format("cannot write {}", args.results));
