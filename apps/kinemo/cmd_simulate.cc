@@ -14,7 +14,7 @@ struct SimulateArgs {
   std::string out;
   int frames = 0;
   bool force = false;
-  std::string body = "capsules";
+  std::string body = "anatomical";
   depth::SimulatorOptions options;
   InputOptions input;
 };
@@ -55,7 +55,8 @@ const CommandRegistration kSimulateRegistration(41, [](CLI::App& app) -> Command
                   "body size factor; 0 = random per seed (anatomical: N(1, 0.09) truncated to +-2 sd per subject; "
                   "capsules: uniform in [0.85, 1.2])")
       ->capture_default_str();
-  cmd->add_option("--body", args->body, "simulated body: capsules (default: one radius per bone) or anatomical (ANSUR II; open occlusion problem, docs/DEPTH.md)")
+  cmd->add_option("--body", args->body, "simulated body: anatomical (tapered limbs and an elliptic trunk sized from ANSUR II) or capsules (the earlier "
+                  "model: one radius per bone)")
       ->check(CLI::IsMember({"anatomical", "capsules"}))
       ->capture_default_str();
   cmd->add_flag("--color-camera", o.color_camera, "keypoints from a colour camera beside the depth camera");

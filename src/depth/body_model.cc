@@ -20,6 +20,8 @@ namespace {
 
 constexpr double kTwoPi = 6.28318530717958647692;
 
+constexpr std::uint32_t Bit(CoreJoint joint) { return 1u << static_cast<int>(joint); }
+
 struct Segment {
   CoreJoint a;
   CoreJoint b;
@@ -58,17 +60,18 @@ std::vector<BodyPart> Capsules(const Motion& motion, int frame, double build_sca
   const auto& layout = motion.layout();
   if (joint_radius_m) joint_radius_m->assign(layout.num_joints(), kDefaultJointRadiusM * build_scale);
   std::vector<double> core_radius(kNumCoreJoints, 0.0);
-  auto add = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius) {
+  auto add = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius, std::uint32_t attached) {
     BodyPart part;
     part.a = a, part.b = b;
     part.radius_a_m = part.radius_b_m = radius * build_scale;
+    part.attached_core_joints = attached;
     capsules.push_back(part);
   };
   for (const auto& s : kSegments) {
     const auto a = motion.CorePosition(frame, s.a);
     const auto b = motion.CorePosition(frame, s.b);
     if (!a || !b) continue;
-    add(*a, *b, s.radius_m);
+    add(*a, *b, s.radius_m, Bit(s.a) | Bit(s.b));
     for (CoreJoint j : {s.a, s.b})
       core_radius[static_cast<int>(j)] = std::max(core_radius[static_cast<int>(j)], s.radius_m);
   }
@@ -78,12 +81,12 @@ std::vector<BodyPart> Capsules(const Motion& motion, int frame, double build_sca
     const auto e = motion.CorePosition(frame, elbow);
     const auto w = motion.CorePosition(frame, wrist);
     if (!e || !w || (*w - *e).norm() < 1e-6) continue;
-    add(*w, *w + (*w - *e).normalized() * kHandLengthM, kHandRadiusM);
+    add(*w, *w + (*w - *e).normalized() * kHandLengthM, kHandRadiusM, Bit(wrist));
   }
   for (CoreJoint ankle : {CoreJoint::kLeftAnkle, CoreJoint::kRightAnkle}) {
     const auto a = motion.CorePosition(frame, ankle);
     if (!a) continue;
-    add(*a, *a + forward * kFootLengthM - up * kFootDropM, kFootRadiusM);
+    add(*a, *a + forward * kFootLengthM - up * kFootDropM, kFootRadiusM, Bit(ankle));
   }
   if (joint_radius_m)
     for (int c = 0; c < kNumCoreJoints; ++c) {
@@ -143,15 +146,16 @@ std::vector<BodyPart> Anatomical(const Motion& motion, int frame, double scale, 
   const auto& layout = motion.layout();
   if (joint_radius_m) joint_radius_m->assign(layout.num_joints(), kDefaultJointRadiusM * scale);
   auto pos = [&](CoreJoint j) { return motion.CorePosition(frame, j); };
-  auto cone = [&](const Eigen::Vector3d& a, double ra, const Eigen::Vector3d& b, double rb) {
+  auto cone = [&](const Eigen::Vector3d& a, double ra, const Eigen::Vector3d& b, double rb, std::uint32_t attached) {
     BodyPart part;
     part.a = a, part.b = b;
     part.radius_a_m = ra * scale, part.radius_b_m = rb * scale;
+    part.attached_core_joints = attached;
     parts.push_back(part);
   };
   auto limb = [&](CoreJoint ja, CoreJoint jb) {
     const auto a = pos(ja), b = pos(jb);
-    if (a && b) cone(*a, AnatomicalJointRadius(ja), *b, AnatomicalJointRadius(jb));
+    if (a && b) cone(*a, AnatomicalJointRadius(ja), *b, AnatomicalJointRadius(jb), Bit(ja) | Bit(jb));
   };
   for (auto [a, b] : {std::pair{CoreJoint::kLeftShoulder, CoreJoint::kLeftElbow},
                       std::pair{CoreJoint::kRightShoulder, CoreJoint::kRightElbow},
@@ -164,8 +168,10 @@ std::vector<BodyPart> Anatomical(const Motion& motion, int frame, double scale, 
     limb(a, b);
   // Neck: from the base's radius to the neck's; the head a sphere.
   const auto neck = pos(CoreJoint::kNeck), head = pos(CoreJoint::kHead);
-  if (neck && head) cone(*neck, Radius(kNeckBaseCircumferenceM), *head, Radius(kNeckCircumferenceM));
-  if (head) cone(*head, Radius(kHeadCircumferenceM), *head, Radius(kHeadCircumferenceM));
+  if (neck && head)
+    cone(*neck, Radius(kNeckBaseCircumferenceM), *head, Radius(kNeckCircumferenceM),
+         Bit(CoreJoint::kNeck) | Bit(CoreJoint::kHead));
+  if (head) cone(*head, Radius(kHeadCircumferenceM), *head, Radius(kHeadCircumferenceM), Bit(CoreJoint::kHead));
   // Hands continue the forearm, feet point forward and down from the ankle (lengths as in
   // the capsule body), tapering to their ends.
   const Eigen::Vector3d up = Eigen::Vector3d::UnitY();
@@ -173,12 +179,14 @@ std::vector<BodyPart> Anatomical(const Motion& motion, int frame, double scale, 
                               std::pair{CoreJoint::kRightElbow, CoreJoint::kRightWrist}}) {
     const auto e = pos(elbow), w = pos(wrist);
     if (!e || !w || (*w - *e).norm() < 1e-6) continue;
-    cone(*w, Radius(kWristCircumferenceM), *w + (*w - *e).normalized() * kHandLengthM * scale, kHandEndRadiusM);
+    cone(*w, Radius(kWristCircumferenceM), *w + (*w - *e).normalized() * kHandLengthM * scale, kHandEndRadiusM,
+         Bit(wrist));
   }
   for (CoreJoint ankle : {CoreJoint::kLeftAnkle, CoreJoint::kRightAnkle}) {
     const auto a = pos(ankle);
     if (!a) continue;
-    cone(*a, Radius(kAnkleCircumferenceM), *a + (forward * kFootLengthM - up * kFootDropM) * scale, kFootEndRadiusM);
+    cone(*a, Radius(kAnkleCircumferenceM), *a + (forward * kFootLengthM - up * kFootDropM) * scale, kFootEndRadiusM,
+         Bit(ankle));
   }
   // Trunk: pelvis-abdomen from the crotch to the spine joint, chest from there to the top of
   // the shoulders (the shoulder joint centres plus the upper arm's radius).
@@ -189,7 +197,7 @@ std::vector<BodyPart> Anatomical(const Motion& motion, int frame, double scale, 
     const auto spine_joint = pos(CoreJoint::kSpine);
     const Eigen::Vector3d spine = spine_joint ? *spine_joint : (hips + shoulders) / 2.0;
     auto piece = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& across,
-                     double breadth, double depth) {
+                     double breadth, double depth, std::uint32_t attached) {
       const Eigen::Vector3d axis = b - a;
       if (axis.norm() < 1e-6) return;
       const Eigen::Vector3d unit = axis.normalized();
@@ -201,13 +209,17 @@ std::vector<BodyPart> Anatomical(const Motion& motion, int frame, double scale, 
       part.lateral = lateral.normalized();
       part.half_width_m = breadth / 2.0 * scale;
       part.half_depth_m = depth / 2.0 * scale;
+      part.attached_core_joints = attached;
       parts.push_back(part);
     };
     const Eigen::Vector3d lower_axis = (spine - hips).norm() > 1e-6 ? (spine - hips).normalized() : up;
-    piece(hips - lower_axis * kPelvisBelowHipsM * scale, spine, *lh - *rh, kHipBreadthM, kButtockDepthM);
+    piece(hips - lower_axis * kPelvisBelowHipsM * scale, spine, *lh - *rh, kHipBreadthM, kButtockDepthM,
+          Bit(CoreJoint::kPelvis) | Bit(CoreJoint::kLeftHip) | Bit(CoreJoint::kRightHip) | Bit(CoreJoint::kSpine));
     const Eigen::Vector3d upper_axis = (shoulders - spine).norm() > 1e-6 ? (shoulders - spine).normalized() : up;
     piece(spine, shoulders + upper_axis * Radius(kBicepsCircumferenceM) * scale, *ls - *rs, kChestBreadthM,
-          kChestDepthM);
+          kChestDepthM,
+          Bit(CoreJoint::kSpine) | Bit(CoreJoint::kNeck) | Bit(CoreJoint::kLeftShoulder) |
+              Bit(CoreJoint::kRightShoulder));
   }
   if (joint_radius_m)
     for (int c = 0; c < kNumCoreJoints; ++c) {

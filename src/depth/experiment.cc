@@ -420,7 +420,8 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "looking at the hip centre); disparity noise sigma_z = 1.425e-3 z^2 (Khoshelham & Elberink 2012), 60% of "
         "its variance spatially correlated over 8 px cells; 1/8 px disparity quantisation; projector shadows, "
         "edge dropouts, random dropouts; 2D keypoints = projected joints + 2 cm-equivalent Gaussian noise, "
-        "occluded joints get 0.35x confidence and 2.5x noise, 2% missed. These recordings were **not rendered "
+        "joints hidden by a body part they are not attached to (or by the wall or floor) get 0.35x confidence and "
+        "2.5x noise, 2% missed. These recordings were **not rendered "
         "by other tools**, as the issue's target protocol asks; the lifter was designed knowing this simulator, "
         "so the numbers are an optimistic reading of how it would do on a real sensor.\n";
   md += fmt::format("- Fit mode: {}.\n", options.batch_fit ? "batch (the whole-recording solve, `--mode batch`)"
@@ -520,7 +521,7 @@ void WriteDepthExperimentReport(const DepthExperimentResult& result, const Depth
         "- Simulator, not a sensor: real structured-light data has multipath, IR interference, hair and dark "
         "clothing dropouts, and detector errors that are not Gaussian (left/right swaps, limbs hallucinated on "
         "the background). None of that is modelled here.\n"
-        "- The ground truth is Kinect v2 skeleton data (itself noisy), used as joint centres; the capsule body "
+        "- The ground truth is Kinect v2 skeleton data (itself noisy), used as joint centres; the simulated body "
         "is built around those centres, so the surface-to-centre offset is well defined here in a way it is not "
         "on a real body.\n"
         "- The 2D keypoint noise (2 cm at the joint) is an assumption, not a measurement of a detector.\n";

@@ -189,6 +189,16 @@ DepthCameraSimulator::DepthCameraSimulator(const Motion& motion, SimulatorOption
       background_[v * options_.width + u] = static_cast<float>(z_best);
     }
   clean_.resize(n);
+  part_of_pixel_.resize(n);
+
+  std::vector<std::uint32_t> core_bits(layout.num_joints(), 0);
+  for (int c = 0; c < kNumCoreJoints; ++c) {
+    const auto& source = layout.core(static_cast<CoreJoint>(c));
+    if (source.available() && !source.is_midpoint()) core_bits[source.joint_a] |= 1u << c;
+  }
+  joint_core_bits_.assign(layout.num_joints(), 0);
+  for (int j = 0; j < layout.num_joints(); ++j)
+    for (int k = j; k >= 0 && joint_core_bits_[j] == 0; k = layout.parent(k)) joint_core_bits_[j] = core_bits[k];
 }
 
 bool DepthCameraSimulator::PixelBox(const Eigen::Vector3d& pa, const Eigen::Vector3d& pb, double r, int* u0_out,
@@ -238,6 +248,7 @@ void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
     const double k0 = d2 * m5 - m1 * m1 + m1 * rr * ra * 2.0 - m0 * ra * ra;
     for (int v = v0; v <= v1; ++v) {
       float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
+    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
       const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
       for (int u = u0; u <= u1; ++u) {
         const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -267,7 +278,10 @@ void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
         }
         if (t <= 0.0) continue;
         const double z = t * inverse_norm;
-        if (z > PinholeCamera::kMinDepthM && (row[u] == 0.0f || z < row[u])) row[u] = static_cast<float>(z);
+        if (z > PinholeCamera::kMinDepthM && (row[u] == 0.0f || z < row[u])) {
+          row[u] = static_cast<float>(z);
+          part_row[u] = rasterising_part_;
+        }
       }
     }
     return;
@@ -294,6 +308,7 @@ void DepthCameraSimulator::RasteriseCapsule(const Eigen::Vector3d& pa, const Eig
   const double obob = ob.squaredNorm();
   for (int v = v0; v <= v1; ++v) {
     float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
+    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
     const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
     for (int u = u0; u <= u1; ++u) {
       const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -327,7 +342,10 @@ void DepthCameraSimulator::RasteriseCapsule(const Eigen::Vector3d& pa, const Eig
         const double hq = bq * bq - dd * (oaoa - r2);
         if (hq > 0.0) t = (-bq - std::sqrt(hq)) / dd;
       }
-      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) row[u] = static_cast<float>(t);
+      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) {
+        row[u] = static_cast<float>(t);
+        part_row[u] = rasterising_part_;
+      }
     }
   }
 }
@@ -350,6 +368,7 @@ void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world)
   const double oo = ox * ox + oz * oz - 1.0;
   for (int v = v0; v <= v1; ++v) {
     float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
+    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
     const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
     for (int u = u0; u <= u1; ++u) {
       const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -370,7 +389,10 @@ void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world)
           if (te > 0.0 && x * x + z * z <= 1.0 && (t < 0.0 || te < t)) t = te;
         }
       }
-      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) row[u] = static_cast<float>(t);
+      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) {
+        row[u] = static_cast<float>(t);
+        part_row[u] = rasterising_part_;
+      }
     }
   }
 }
@@ -383,14 +405,21 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
   std::copy(background_.begin(), background_.end(), clean_.begin());
   std::vector<double> joint_radius;
   const std::vector<BodyPart> parts = BodyParts(motion_, frame, options_.body, build_scale_, forward_, &joint_radius);
-  for (const BodyPart& part : parts) {
+  std::fill(part_of_pixel_.begin(), part_of_pixel_.end(), kBackgroundPart);
+  KINEMO_CHECK(parts.size() < static_cast<std::size_t>(std::numeric_limits<std::int16_t>::max()));
+  for (std::size_t p = 0; p < parts.size(); ++p) {
+    const BodyPart& part = parts[p];
+    rasterising_part_ = static_cast<std::int16_t>(p);
     if (part.kind == BodyPart::Kind::kRoundCone)
       RasteriseRoundCone(part);
     else
       RasteriseEllipticCylinder(part);
   }
-  for (float& z : clean_)
-    if (z < options_.min_range_m || z > options_.max_range_m) z = 0.0f;
+  for (int i = 0; i < n; ++i)
+    if (clean_[i] < options_.min_range_m || clean_[i] > options_.max_range_m) {
+      clean_[i] = 0.0f;
+      part_of_pixel_[i] = kBackgroundPart;
+    }
 
   FastRng fast{rng_() | 1};
   const auto& normals = NormalTable();
@@ -491,11 +520,20 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
     // (joints outside the core, such as a chest or collar joint, sit inside the trunk).
     double own_depth_m = joint_radius[j];
     for (const BodyPart& part : parts) own_depth_m = std::max(own_depth_m, part.Inside(world));
-    // Occluded: something in the clean depth lies well in front of the joint's own surface.
+    // Occluded: the surface seen at the joint's pixel lies well in front of the joint's own
+    // surface and belongs to a part the joint is not attached to (another limb, or the trunk
+    // in front of an arm; the wall or floor too). The joint's own parts are not occluders: a
+    // 2D detector marks a neck base or hip seen through its own trunk as visible.
     bool occluded = false;
     if (const auto dp = calibration_.depth_camera.Project(p_depth); dp && calibration_.depth_camera.Contains(*dp)) {
-      const float surface = clean_[static_cast<int>(std::lround(dp->y())) * width + static_cast<int>(std::lround(dp->x()))];
-      occluded = surface > 0.0f && surface < p_depth.z() - own_depth_m - options_.occlusion_margin_m;
+      const int u = std::clamp(static_cast<int>(std::lround(dp->x())), 0, width - 1);
+      const int v = std::clamp(static_cast<int>(std::lround(dp->y())), 0, height - 1);
+      const float surface = clean_[v * width + u];
+      if (surface > 0.0f && surface < p_depth.z() - own_depth_m - options_.occlusion_margin_m) {
+        const std::int16_t part = part_of_pixel_[v * width + u];
+        occluded = part == kBackgroundPart ||
+                   ((parts[part].attached_core_joints & joint_core_bits_[j]) == 0 && parts[part].Inside(world) <= 0.0);
+      }
     }
     if (uniform(rng_) < options_.miss_probability) {
       ++local.missed_keypoints;

@@ -756,7 +756,7 @@ SectionResult DistanceAngle(Context& ctx) {
       "subject s is built and calibrated from the other subjects' fitted recordings. Per subject the "
       "first {} correct and {} incorrect repetitions ({} recordings in all, per condition) are "
       "rendered through the camera simulator "
-      "(`kinemo simulate`: capsule body, Kinect v1 structured-light noise after Khoshelham & "
+      "(`kinemo simulate`: anatomical body, Kinect v1 structured-light noise after Khoshelham & "
       "Elberink 2012, quantisation, edge dropouts, self-occlusion, detector-like 2D keypoints), "
       "lifted to 3D, fitted (LM-PSO with the depth term E_d) and judged. Without the camera the same "
       "test recordings score {}. The simulator is ours, so this measures robustness to our camera "

@@ -69,7 +69,7 @@ TEST(AnatomicalBody, RenderedSurfaceIsTheModelsNearestSurface) {
   const Motion motion = UiprmdMotion("m01_s01_e01_positions.txt.gz", 30);  // deep squat
   for (double angle : {0.0, 60.0}) {
     SimulatorOptions options;
-    options.body = BodyModel::kAnatomical;  // not the simulator's default (capsules)
+    options.body = BodyModel::kAnatomical;  // the default, set so these tests stay on it
     options.distance_m = 2.5;
     options.angle_deg = angle;
     options.build_scale = 1.1;
@@ -99,7 +99,15 @@ TEST(AnatomicalBody, RenderedSurfaceIsTheModelsNearestSurface) {
           if (inside > -0.05) {
             ++on_surface;
             EXPECT_NEAR(inside, 0.0, 1e-3) << "pixel " << u << "," << v << " angle " << angle;
+            // The pixel's part label names the part it lies on (the occlusion test uses it).
+            const std::int16_t part = simulator.part_of_pixel()[v * depth.width() + u];
+            ASSERT_GE(part, 0) << "pixel " << u << "," << v;
+            ASSERT_LT(part, static_cast<std::int16_t>(parts.size()));
+            EXPECT_NEAR(parts[part].Inside(p), 0.0, 1e-3) << "pixel " << u << "," << v << " part " << part;
           }
+        } else if (z > 0.0f && std::abs(z - near_body) > 0.9) {
+          EXPECT_EQ(simulator.part_of_pixel()[v * depth.width() + u], DepthCameraSimulator::kBackgroundPart)
+              << "wall or floor pixel " << u << "," << v;
         }
         // Every 4th body sample: march the ray through the body's depth range; no point in
         // front of the rendered surface may lie inside a part (the rasteriser missed nothing).
@@ -120,7 +128,7 @@ constexpr double kCoveredByNeighbourM = 0.005;
 TEST(AnatomicalBody, JointPixelSeesItsRadiusInFrontOfTheCentre) {
   const Motion motion = UiprmdMotion("m07_s01_e01_positions.txt.gz", 30);  // shoulder abduction
   SimulatorOptions options;
-  options.body = BodyModel::kAnatomical;  // not the simulator's default (capsules)
+  options.body = BodyModel::kAnatomical;  // the default, set so these tests stay on it
   options.distance_m = 2.5;
   options.random_dropout_probability = 0.0;
   options.edge_dropout_probability = 0.0;
@@ -217,7 +225,7 @@ TEST(AnatomicalBody, PerSubjectFactorIsReproducibleAndWithinItsRange) {
   Motion motion = UiprmdMotion("m07_s01_e01_positions.txt.gz", 2);
   motion.metadata.subject = "s01";
   SimulatorOptions front, side;
-  front.body = side.body = BodyModel::kAnatomical;  // not the simulator's default (capsules)
+  front.body = side.body = BodyModel::kAnatomical;  // the default, set so these tests stay on it
   side.angle_deg = 60.0;
   const double a = DepthCameraSimulator(motion, front).build_scale();
   EXPECT_EQ(a, DepthCameraSimulator(motion, side).build_scale());

@@ -145,6 +145,48 @@ TEST(DepthCameraSimulator, ClosePartsLeaveTheImageAndSideViewsOcclude) {
       << "from the side the far limbs hide behind the body";
 }
 
+// A keypoint counts as occluded (lower confidence, more noise) only when a part it is not
+// attached to hides it: in a frontal view nothing does, for both bodies (the anatomical
+// body's chest, seen from the 1 m camera, lies in front of the neck base and collar joints
+// at its top edge: their own trunk, not an occluder). From the subject's left side the right
+// leg lies behind the left one.
+TEST(DepthCameraSimulator, OnlyPartsAJointIsNotAttachedToOccludeIt) {
+  const Motion motion = io::ReadMotion(std::string(KINEMO_TEST_DATA_DIR) +
+                                       "/ui-prmd/Segmented_Movements/Kinect/Positions/m07_s09_e02_positions.txt.gz");
+  const int right_knee = Joint(motion, CoreJoint::kRightKnee), left_knee = Joint(motion, CoreJoint::kLeftKnee);
+  const int right_ankle = Joint(motion, CoreJoint::kRightAnkle), left_ankle = Joint(motion, CoreJoint::kLeftAnkle);
+  for (BodyModel body : {BodyModel::kAnatomical, BodyModel::kCapsules}) {
+    SCOPED_TRACE(BodyModelName(body));
+    for (double angle : {0.0, 90.0}) {
+      SimulatorOptions options;
+      options.body = body;
+      options.distance_m = 2.5;
+      options.angle_deg = angle;
+      options.miss_probability = 0.0;
+      DepthCameraSimulator simulator(motion, options);
+      SimulationSummary summary;
+      DepthImage depth;
+      Keypoints2D keypoints;
+      std::vector<int> occluded(motion.num_joints(), 0);
+      for (int f = 0; f < motion.num_frames(); ++f) {
+        simulator.RenderFrame(f, &depth, &keypoints, &summary);
+        for (int j = 0; j < motion.num_joints(); ++j)
+          occluded[j] += keypoints.confidences[j] > 0.0 &&
+                         keypoints.confidences[j] < options.min_confidence;  // x occluded_confidence_factor
+      }
+      int flagged = 0;
+      for (int count : occluded) flagged += count;
+      EXPECT_EQ(flagged, summary.occluded_keypoints) << "angle " << angle;
+      if (angle == 0.0) {
+        EXPECT_EQ(summary.occluded_keypoints, 0) << "frontal view";
+      } else {
+        EXPECT_GE(occluded[right_knee] + occluded[right_ankle], motion.num_frames()) << "far leg from the side";
+        EXPECT_EQ(occluded[left_knee] + occluded[left_ankle], 0) << "near leg from the side";
+      }
+    }
+  }
+}
+
 TEST(DepthCameraSimulator, RejectsBadOptionsAndLayoutsWithoutABody) {
   const Motion motion = ShoulderAbduction(2);
   SimulatorOptions bad;

@@ -342,59 +342,60 @@ TEST_F(SessionTest, RejectsBadFramesWithClearMessages) {
 // and its one repetition is found.
 TEST_F(SessionTest, KeypointsWithDepthAreLiftedAndCountedLikeTheJoints) {
   const Motion motion = ReadUiPrmd("m07", 9, 2, true);
-  depth::SimulatorOptions camera;
-  camera.distance_m = 2.5;  // a living-room distance inside the paper's 1.5-4 m
-  camera.color_camera = true;  // keypoints in colour pixels: registration runs every frame
-  camera.seed = 3;
-  // The capsule body (the simulator's default) this test was written against, set
-  // explicitly: with the anatomical body this test fails: the simulator flags ~16% of the
-  // keypoints occluded in this frontal view (0 with capsules) and 14 frames are tracked
-  // (more than 37 needed); cause not yet isolated (likely joints just above the chest
-  // piece's flat top, seen behind its front edge). Open in issue 7; the test stays on
-  // capsules until then.
-  camera.body = depth::BodyModel::kCapsules;
-#if defined(__SANITIZE_ADDRESS__)
-  // Rendering is per pixel and several times slower under the sanitizers: the same field
-  // of view at half the resolution (Kinect v1 also streams QVGA) keeps the test short.
-  camera.width /= 2;
-  camera.height /= 2;
-  camera.focal_px /= 2;
-  camera.color_focal_px /= 2;
-#endif
-  depth::DepthCameraSimulator simulator(motion, camera);
-  SessionOptions options;
-  options.depth_input = DepthInputOptions{simulator.calibration(), {}};
-  Session from_depth(shoulder_, motion.layout_ptr(), options);
   Session from_joints(shoulder_, motion.layout_ptr());
-  depth::LiftSummary lifted;
-  std::vector<double> band_fraction;  // |depth angle - joint angle| / template band, per sample
-  int tracked_both = 0;
-  for (int f = 0; f < motion.num_frames(); ++f) {
-    KeypointFrameInput input;
-    input.time_s = motion.time_s(f);
-    simulator.RenderFrame(f, &input.depth, &input.keypoints);
-    const FrameResult a = from_depth.Push(input, &lifted);
-    const FrameResult b = from_joints.Push(InputOf(motion, f));
-    ASSERT_EQ(a.joints.cols(), motion.num_joints());
-    if (!a.tracked || !b.tracked) continue;
-    ++tracked_both;
-    for (std::size_t k = 0; k < a.angles_deg.size(); ++k)
-      band_fraction.push_back(std::abs(a.angles_deg[k] - b.angles_deg[k]) /
-                              shoulder_->band_deg.col(static_cast<int>(k)).mean());
-  }
-  from_depth.Finish();
+  std::vector<FrameResult> joint_results;
+  for (int f = 0; f < motion.num_frames(); ++f) joint_results.push_back(from_joints.Push(InputOf(motion, f)));
   from_joints.Finish();
-  EXPECT_GT(lifted.lifted, lifted.keypoints / 2) << lifted.BriefReport();
-  // Depth loses some wrist/hand keypoints at the raised arm (background-only lifts); the
-  // repetition must still be covered by tracked frames, so most of them are required.
-  EXPECT_GT(tracked_both, motion.num_frames() / 2);
+  EXPECT_EQ(from_joints.Summary().repetitions.size(), 1u);
+  // Three renderings (noise, detector errors, body size drawn per seed), pooled: one
+  // rendering's median moves by +-0.2 band from seed to seed.
+  std::vector<double> band_fraction;  // |depth angle - joint angle| / template band, per sample
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE(::testing::Message() << "seed " << seed);
+    depth::SimulatorOptions camera;
+    camera.distance_m = 2.5;     // a living-room distance inside the paper's 1.5-4 m
+    camera.color_camera = true;  // keypoints in colour pixels: registration runs every frame
+    camera.seed = seed;
+#if defined(__SANITIZE_ADDRESS__)
+    // Rendering is per pixel and several times slower under the sanitizers: the same field
+    // of view at half the resolution (Kinect v1 also streams QVGA) keeps the test short.
+    camera.width /= 2;
+    camera.height /= 2;
+    camera.focal_px /= 2;
+    camera.color_focal_px /= 2;
+#endif
+    depth::DepthCameraSimulator simulator(motion, camera);
+    SessionOptions options;
+    options.depth_input = DepthInputOptions{simulator.calibration(), {}};
+    Session from_depth(shoulder_, motion.layout_ptr(), options);
+    depth::LiftSummary lifted;
+    int tracked_both = 0;
+    for (int f = 0; f < motion.num_frames(); ++f) {
+      KeypointFrameInput input;
+      input.time_s = motion.time_s(f);
+      simulator.RenderFrame(f, &input.depth, &input.keypoints);
+      const FrameResult a = from_depth.Push(input, &lifted);
+      const FrameResult& b = joint_results[f];
+      ASSERT_EQ(a.joints.cols(), motion.num_joints());
+      if (!a.tracked || !b.tracked) continue;
+      ++tracked_both;
+      for (std::size_t k = 0; k < a.angles_deg.size(); ++k)
+        band_fraction.push_back(std::abs(a.angles_deg[k] - b.angles_deg[k]) /
+                                shoulder_->band_deg.col(static_cast<int>(k)).mean());
+    }
+    from_depth.Finish();
+    EXPECT_GT(lifted.lifted, lifted.keypoints / 2) << lifted.BriefReport();
+    // Depth loses some wrist/hand keypoints at the raised arm (background-only lifts); the
+    // repetition must still be covered by tracked frames, so most of them are required.
+    EXPECT_GT(tracked_both, motion.num_frames() / 2);
+    EXPECT_EQ(from_depth.Summary().repetitions.size(), 1u);
+    std::printf("seed %d: %s\n", static_cast<int>(seed), lifted.BriefReport().c_str());
+  }
+  ASSERT_FALSE(band_fraction.empty());
   std::sort(band_fraction.begin(), band_fraction.end());
   const double median = band_fraction[band_fraction.size() / 2];
-  std::printf("depth vs joints: median |angle difference| = %.2f of the template's band; "
-              "%s\n", median, lifted.BriefReport().c_str());
+  std::printf("depth vs joints, 3 renderings: median |angle difference| = %.2f of the template's band\n", median);
   EXPECT_LT(median, 1.0);
-  EXPECT_EQ(from_joints.Summary().repetitions.size(), 1u);
-  EXPECT_EQ(from_depth.Summary().repetitions.size(), 1u);
 }
 
 TEST_F(SessionTest, KeypointFramesNeedACameraAndMatchingSizes) {

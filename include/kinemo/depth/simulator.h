@@ -66,6 +66,10 @@ struct BodyPart {
   Eigen::Vector3d lateral = Eigen::Vector3d::UnitX();
   double half_width_m = 0.0;
   double half_depth_m = 0.0;
+  // The core joints the part hangs on (bit c = CoreJoint c): a limb its two joints, a trunk
+  // piece the joints at its ends and corners, a hand its wrist. A joint seen through a part
+  // attached to it is not occluded (the simulator's keypoints; docs/DEPTH.md "Simulator").
+  std::uint32_t attached_core_joints = 0;
 
   // How far the point p lies inside the part, measured to its surface (negative outside;
   // for the elliptic cylinder along the depth axis, the way a frontal camera sees it).
@@ -144,11 +148,8 @@ struct SimulatorOptions {
   double min_confidence = 0.6;       // detected joints: uniform in [min, max]
   double max_confidence = 0.95;
 
-  // Body: the capsules by default. The anatomical body is better founded (ANSUR II) but
-  // flags joints just above its chest piece as occluded in frontal views (docs/DEPTH.md
-  // "Open problem"), which starves a live session of confident joints; it becomes the
-  // default once that is fixed. `kinemo experiment depth` measures both.
-  BodyModel body = BodyModel::kCapsules;
+  // Body: the anatomical body (ANSUR II sizes); kCapsules reruns the earlier model.
+  BodyModel body = BodyModel::kAnatomical;
   // Body build: sizes times this factor; 0 = drawn per recording from the seed (people
   // differ; the lifter must not rely on one body size): anatomical, DrawAnatomicalBodyScale
   // (seed); capsules, uniform in [0.85, 1.2] as before.
@@ -184,6 +185,10 @@ class DepthCameraSimulator {
   void RenderFrame(int frame, DepthImage* depth, Keypoints2D* keypoints, SimulationSummary* summary = nullptr);
   // The noise-free z-buffer of the last RenderFrame (metres, 0 = nothing), for tests.
   const std::vector<float>& clean_depth() const { return clean_; }
+  // Per pixel of the last RenderFrame: the index of the body part (in BodyParts order) that
+  // produced clean_depth() there, kBackgroundPart for the wall, the floor or nothing.
+  static constexpr std::int16_t kBackgroundPart = -1;
+  const std::vector<std::int16_t>& part_of_pixel() const { return part_of_pixel_; }
 
  private:
   void RasteriseRoundCone(const BodyPart& part_world);
@@ -203,6 +208,11 @@ class DepthCameraSimulator {
   std::vector<Eigen::Vector2f> rays_;  // per pixel (x/z, y/z)
   std::vector<float> background_;      // wall and floor depth per pixel
   std::vector<float> clean_;
+  std::vector<std::int16_t> part_of_pixel_;
+  std::int16_t rasterising_part_ = kBackgroundPart;  // written with each clean_ update
+  // Per joint of the motion's layout: the core joints it belongs to (itself when it is one,
+  // else its nearest core ancestor), as BodyPart::attached_core_joints bits.
+  std::vector<std::uint32_t> joint_core_bits_;
   std::vector<float> noise_cells_;
   std::vector<std::uint8_t> invalid_;  // per pixel: no measurement (shadow, dropout); reused per frame
   std::mt19937_64 rng_;
