@@ -28,13 +28,15 @@ int RunReps(const RepsArgs& args) {
                       {"verdict", p.standard ? "standard" : "not standard"}, {"mirrored", p.mirrored},
                       {"feedback", p.feedback}});
     fmt::print("{}\n", nlohmann::json{{"file", args.file}, {"action", t.spec.id}, {"method", eval::ToString(r.method)},
-                                      {"main_angle", r.main_angle},
+                                      {"main_angle", r.main_angle}, {"main_angle_partner", r.main_angle_partner},
                                       {"count", r.count()}, {"repetitions", reps}}
                            .dump(2));
   } else {
+    const std::string followed = r.main_angle_partner.empty()
+                                     ? r.main_angle
+                                     : fmt::format("{} or {}, either side", r.main_angle, r.main_angle_partner);
     fmt::print("{}: {} repetitions of {} ({})\n", args.file, r.count(), t.spec.name,
-               r.main_angle.empty() ? std::string("subsequence DTW against the template")
-                                    : "cycles of " + r.main_angle);
+               r.main_angle.empty() ? std::string("subsequence DTW against the template") : "cycles of " + followed);
     int k = 1;
     for (const auto& p : r.repetitions)
       fmt::print("  #{:<2} {:6.2f}-{:6.2f} s  score {:+.3f} / {:+.3f}  {}{}{}\n", k++, p.begin_s, p.end_s, p.score,

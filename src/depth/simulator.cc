@@ -397,6 +397,30 @@ void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world)
   }
 }
 
+bool DepthCameraSimulator::OwnSurfaceVisible(const std::vector<BodyPart>& parts, int joint,
+                                            const Eigen::Vector3d& joint_world, const Eigen::Vector3d& joint_camera,
+                                            const Eigen::Vector2d& pixel, double reach_m) const {
+  const int width = options_.width, height = options_.height;
+  const double radius_px = std::max(1.0, options_.focal_px * reach_m / joint_camera.z());
+  const int u0 = std::max(0, static_cast<int>(std::floor(pixel.x() - radius_px)));
+  const int u1 = std::min(width - 1, static_cast<int>(std::ceil(pixel.x() + radius_px)));
+  const int v0 = std::max(0, static_cast<int>(std::floor(pixel.y() - radius_px)));
+  const int v1 = std::min(height - 1, static_cast<int>(std::ceil(pixel.y() + radius_px)));
+  const double reach2 = reach_m * reach_m;
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      const int i = v * width + u;
+      const float z = clean_[i];
+      const std::int16_t part = part_of_pixel_[i];
+      if (z == 0.0f || part == kBackgroundPart) continue;
+      const Eigen::Vector3d surface(rays_[i].x() * z, rays_[i].y() * z, z);
+      if ((surface - joint_camera).squaredNorm() > reach2) continue;
+      const BodyPart& seen = parts[part];
+      if ((seen.attached_core_joints & joint_core_bits_[joint]) != 0 || seen.Inside(joint_world) > 0.0) return true;
+    }
+  return false;
+}
+
 void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D* keypoints,
                                        SimulationSummary* summary) {
   KINEMO_CHECK(frame >= 0 && frame < motion_.num_frames());
@@ -520,20 +544,25 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
     // (joints outside the core, such as a chest or collar joint, sit inside the trunk).
     double own_depth_m = joint_radius[j];
     for (const BodyPart& part : parts) own_depth_m = std::max(own_depth_m, part.Inside(world));
-    // Occluded: the surface seen at the joint's pixel lies well in front of the joint's own
-    // surface and belongs to a part the joint is not attached to (another limb, or the trunk
-    // in front of an arm; the wall or floor too). The joint's own parts are not occluders: a
-    // 2D detector marks a neck base or hip seen through its own trunk as visible.
+    // Occluded, as a 2D detector would find it: another part covers the joint's pixel (the
+    // surface there lies well in front of the joint's own and belongs to a part the joint is
+    // not attached to, or is the wall or floor), or none of the joint's own surface is in
+    // sight around it (no pixel within its depth in the body + the margin of its centre lies
+    // on a part attached to it). So an arm in front of the trunk, the near leg in front of
+    // the far one, or the trunk in front of the far shoulder hide a joint; a neck base seen
+    // above the chest's top edge, with the chest's front face at its pixel, does not.
     bool occluded = false;
     if (const auto dp = calibration_.depth_camera.Project(p_depth); dp && calibration_.depth_camera.Contains(*dp)) {
+      const double reach_m = own_depth_m + options_.occlusion_margin_m;
       const int u = std::clamp(static_cast<int>(std::lround(dp->x())), 0, width - 1);
       const int v = std::clamp(static_cast<int>(std::lround(dp->y())), 0, height - 1);
       const float surface = clean_[v * width + u];
-      if (surface > 0.0f && surface < p_depth.z() - own_depth_m - options_.occlusion_margin_m) {
+      if (surface > 0.0f && surface < p_depth.z() - reach_m) {
         const std::int16_t part = part_of_pixel_[v * width + u];
         occluded = part == kBackgroundPart ||
                    ((parts[part].attached_core_joints & joint_core_bits_[j]) == 0 && parts[part].Inside(world) <= 0.0);
       }
+      if (!occluded) occluded = !OwnSurfaceVisible(parts, j, world, p_depth, *dp, reach_m);
     }
     if (uniform(rng_) < options_.miss_probability) {
       ++local.missed_keypoints;

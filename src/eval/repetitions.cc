@@ -244,6 +244,7 @@ RepetitionResult SegmentRepetitions(const MotionTemplate& t, const Motion& motio
     double sign = 1;
     const auto it = std::find(t.angles.begin(), t.angles.end(), MirrorAngleName(t.angles[main], &sign));
     if (it != t.angles.end() && it - t.angles.begin() != main) {
+      result.main_angle_partner = *it;
       Eigen::VectorXd other = sign * s.degrees.col(it - t.angles.begin());
       if (!rises) other = -other;
       y = y.cwiseMax(other);

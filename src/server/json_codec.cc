@@ -155,6 +155,7 @@ json ToJson(const stream::RepetitionResult& repetition) {
           {"score", Rounded(repetition.score, kScoreQuantum)},
           {"threshold", Rounded(repetition.threshold, kScoreQuantum)},
           {"verdict", stream::ToString(repetition.verdict)},
+          {"mirrored", repetition.mirrored},
           {"feedback", repetition.feedback}};
 }
 

@@ -713,6 +713,7 @@ void Session::Impl::CloseRepetition(int end_frame, double stop_s, std::vector<Ev
     rep.score = evaluation.score;
     rep.threshold = evaluation.threshold;
     rep.verdict = evaluation.standard ? Verdict::kStandard : Verdict::kNotStandard;
+    rep.mirrored = evaluation.mirrored;
     rep.feedback = evaluation.feedback;
     for (const auto& w : evaluation.warnings) rep.feedback.push_back(w);
   } catch (const Error& e) {

@@ -102,4 +102,34 @@ TEST(CliConvert, UnwritableFormatIsAClearError) {
   EXPECT_NE(r.output.find("cannot write this format"), std::string::npos) << r.output;
 }
 
+// `kinemo reps` on a one-sided movement done with the other arm (UI-PRMD s10 raises the
+// left arm; the template's subjects the right): the repetition is found by following both
+// sides, says so, and is judged as its mirror image.
+TEST(CliReps, LeftArmRepetitionOfAOneSidedMovementIsFoundAndMarkedMirrored) {
+  const std::string data = KINEMO_TEST_DATA_DIR;
+  const std::string pos = data + "/ui-prmd/Segmented_Movements/Kinect/Positions/";
+  const std::string inc = data + "/ui-prmd/Incorrect_Segmented_Movements/Kinect/Positions/";
+  std::string train;
+  for (const char* s : {"s01", "s02", "s03", "s04"})
+    train += " " + pos + "m07_" + s + "_e01_positions.txt.gz " + inc + "m07_" + s + "_e01_positions_inc.txt.gz";
+  const fs::path t = TempDir() / "m07_template.json";
+  const RunResult built = RunKinemo("template build --action " + data +
+                                    "/../actions/uiprmd_m07_shoulder_abduction.json --out " + t.string() + train);
+  ASSERT_EQ(built.exit_code, 0) << built.output;
+  const std::string left_arm = pos + "m07_s10_e01_positions.txt.gz";
+  const RunResult text = RunKinemo("reps " + left_arm + " --template " + t.string());
+  ASSERT_EQ(text.exit_code, 0) << text.output;
+  EXPECT_NE(text.output.find("1 repetitions"), std::string::npos) << text.output;
+  EXPECT_NE(text.output.find("either side"), std::string::npos) << text.output;
+  EXPECT_NE(text.output.find("(left side, mirrored)"), std::string::npos) << text.output;
+  const RunResult js = RunKinemo("reps " + left_arm + " --template " + t.string() + " --json");
+  ASSERT_EQ(js.exit_code, 0) << js.output;
+  const nlohmann::json j = nlohmann::json::parse(js.output);
+  EXPECT_EQ(j["count"], 1);
+  EXPECT_NE(j["main_angle"], j["main_angle_partner"]);
+  EXPECT_FALSE(j["main_angle_partner"].get<std::string>().empty());
+  ASSERT_EQ(j["repetitions"].size(), 1u);
+  EXPECT_EQ(j["repetitions"][0]["mirrored"], true);
+}
+
 }  // namespace

@@ -145,16 +145,18 @@ TEST(DepthCameraSimulator, ClosePartsLeaveTheImageAndSideViewsOcclude) {
       << "from the side the far limbs hide behind the body";
 }
 
-// A keypoint counts as occluded (lower confidence, more noise) only when a part it is not
-// attached to hides it: in a frontal view nothing does, for both bodies (the anatomical
-// body's chest, seen from the 1 m camera, lies in front of the neck base and collar joints
-// at its top edge: their own trunk, not an occluder). From the subject's left side the right
-// leg lies behind the left one.
-TEST(DepthCameraSimulator, OnlyPartsAJointIsNotAttachedToOccludeIt) {
+// A keypoint counts as occluded (lower confidence, more noise) when a part it is not attached
+// to covers its pixel, or none of its own surface is in sight: in a frontal view neither
+// happens, for both bodies (the anatomical body's chest, seen from the 1 m camera, lies in
+// front of the neck base and collar joints at its top edge: their own trunk, not an
+// occluder, and the neck above it is in sight). From the subject's left side the right leg
+// lies behind the left one and the right shoulder behind the trunk.
+TEST(DepthCameraSimulator, OccludedWhenAnotherPartCoversItOrNoneOfItsOwnSurfaceIsSeen) {
   const Motion motion = io::ReadMotion(std::string(KINEMO_TEST_DATA_DIR) +
                                        "/ui-prmd/Segmented_Movements/Kinect/Positions/m07_s09_e02_positions.txt.gz");
   const int right_knee = Joint(motion, CoreJoint::kRightKnee), left_knee = Joint(motion, CoreJoint::kLeftKnee);
   const int right_ankle = Joint(motion, CoreJoint::kRightAnkle), left_ankle = Joint(motion, CoreJoint::kLeftAnkle);
+  const int right_shoulder = Joint(motion, CoreJoint::kRightShoulder);
   for (BodyModel body : {BodyModel::kAnatomical, BodyModel::kCapsules}) {
     SCOPED_TRACE(BodyModelName(body));
     for (double angle : {0.0, 90.0}) {
@@ -182,6 +184,9 @@ TEST(DepthCameraSimulator, OnlyPartsAJointIsNotAttachedToOccludeIt) {
       } else {
         EXPECT_GE(occluded[right_knee] + occluded[right_ankle], motion.num_frames()) << "far leg from the side";
         EXPECT_EQ(occluded[left_knee] + occluded[left_ankle], 0) << "near leg from the side";
+        // Behind the trunk, which it is attached to: hidden because none of its own surface
+        // is in sight (with the covering test alone, 48 of 74 frames on the anatomical body).
+        EXPECT_GE(occluded[right_shoulder], motion.num_frames() * 9 / 10) << "far shoulder from the side";
       }
     }
   }

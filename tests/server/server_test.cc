@@ -277,6 +277,8 @@ TEST_F(ServerTest, ReplayOfRealRepetitionsCountsAndJudgesThem) {
     const json offline_json = json::parse(eval::EvaluationToJson(*fixture->shoulder, offline, {}));
     EXPECT_EQ(rep["verdict"], offline_json["verdict"])
         << "repetition " << i + 1 << ": " << rep.dump() << " offline score " << offline.score;
+    ASSERT_TRUE(rep.contains("mirrored")) << rep.dump();
+    EXPECT_EQ(rep["mirrored"], offline_json["mirrored"]) << "repetition " << i + 1;
     EXPECT_TRUE(rep["feedback"].is_array());
   }
 }

@@ -180,6 +180,7 @@ TEST_F(SessionTest, MirroredSpecCountsEitherSideAndJudgesLikeOfflineEvaluation) 
     const eval::Evaluation offline = eval::Evaluate(*mirrored, parts[i]);
     EXPECT_EQ(reps[i].verdict == Verdict::kStandard, offline.standard)
         << "repetition " << i + 1 << ": live score " << reps[i].score << ", offline " << offline.score;
+    EXPECT_EQ(reps[i].mirrored, i != 1) << "repetition " << i + 1 << ": s10 uses the left arm, s08 the right";
   }
   // Without mirroring the left-arm repetitions are not counted (the test above).
   Session one_sided(one_sided_, stream.layout_ptr());

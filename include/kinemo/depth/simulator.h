@@ -193,6 +193,10 @@ class DepthCameraSimulator {
  private:
   void RasteriseRoundCone(const BodyPart& part_world);
   void RasteriseEllipticCylinder(const BodyPart& part_world);
+  // Whether some pixel of the last rendering within reach_m of the joint (camera frame,
+  // projected at `pixel`) lies on a part attached to the joint or containing it.
+  bool OwnSurfaceVisible(const std::vector<BodyPart>& parts, int joint, const Eigen::Vector3d& joint_world,
+                         const Eigen::Vector3d& joint_camera, const Eigen::Vector2d& pixel, double reach_m) const;
   // Capsule p-q of radius r (camera frame) over the pixel box.
   void RasteriseCapsule(const Eigen::Vector3d& pa, const Eigen::Vector3d& pb, double r, int u0, int u1, int v0, int v1);
   // Pixel box [u0, u1] x [v0, v1] of a part bounded by radius r around p-q (camera frame);

@@ -77,6 +77,9 @@ struct RepetitionResult {
   std::vector<Repetition> repetitions;
   RepetitionMethod method = RepetitionMethod::kCycles;
   std::string main_angle;  // the cycles method's angle; empty for kSubsequenceDtw
+  // For a one-sided movement (ActionSpec::mirror_to_active_side): the main angle's
+  // other-side partner, followed too (frame by frame the higher of the two); else empty.
+  std::string main_angle_partner;
   int count() const { return static_cast<int>(repetitions.size()); }
 };
 

@@ -158,6 +158,9 @@ struct RepetitionResult {
   double score = 0.0;      // eq. 13 DTW value against the template
   double threshold = 0.0;  // the template's omega
   Verdict verdict = Verdict::kNotStandard;
+  // Done with the left side of a one-sided movement and judged as its mirror image
+  // (eval::Evaluation::mirrored); the feedback names the side actually used.
+  bool mirrored = false;
   std::vector<std::string> feedback;  // human-readable, most important first
 };
 
