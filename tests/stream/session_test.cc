@@ -357,14 +357,9 @@ TEST_F(SessionTest, KeypointsWithDepthAreLiftedAndCountedLikeTheJoints) {
     camera.distance_m = 2.5;     // a living-room distance inside the paper's 1.5-4 m
     camera.color_camera = true;  // keypoints in colour pixels: registration runs every frame
     camera.seed = seed;
-#if defined(__SANITIZE_ADDRESS__)
-    // Rendering is per pixel and several times slower under the sanitizers: the same field
-    // of view at half the resolution (Kinect v1 also streams QVGA) keeps the test short.
-    camera.width /= 2;
-    camera.height /= 2;
-    camera.focal_px /= 2;
-    camera.color_focal_px /= 2;
-#endif
+    // The full VGA frame under the sanitizers too: at QVGA (half the resolution, as this test
+    // once ran there to save time) the pooled median was 1.04 band, not the 0.94 of VGA; the
+    // assertion is about the Kinect's VGA stream.
     depth::DepthCameraSimulator simulator(motion, camera);
     SessionOptions options;
     options.depth_input = DepthInputOptions{simulator.calibration(), {}};
