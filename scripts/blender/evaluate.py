@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """MPJPE (mm) over kinemo's 16 core joints between a lifted/fitted CSV and the ground truth.
 
-    python3 scripts/blender/evaluate.py PRED.csv TRUTH.csv [--json] [--per-joint]
+    python3 scripts/blender/evaluate.py PRED.csv TRUTH.csv [--json] [--per-joint] [--only-where CSV]
     python3 scripts/blender/evaluate.py --table OUT_DIR/results.jsonl   (run_study.sh's table)
 
 Both files are kinemo native CSV (docs/FORMATS.md: frame,time_s,<joint>_x,_y,_z[,_c],
@@ -61,8 +61,11 @@ def read_core(path):
     return frames
 
 
-def evaluate(pred_path, truth_path):
+def evaluate(pred_path, truth_path, only_where=None):
+    """only_where: a third CSV; only the (frame, joint) pairs it has count (e.g. the fit's
+    error on the joints the lifter produced)."""
     pred, truth = read_core(pred_path), read_core(truth_path)
+    mask = read_core(only_where) if only_where else None
     per_joint = [[0.0, 0] for _ in CORE]
     n_truth = 0
     for key, tj in truth.items():
@@ -70,6 +73,8 @@ def evaluate(pred_path, truth_path):
             continue
         for j, (a, b) in enumerate(zip(pred[key], tj)):
             if b is None:
+                continue
+            if mask is not None and (key not in mask or mask[key][j] is None):
                 continue
             n_truth += 1
             if a is not None:
@@ -81,14 +86,17 @@ def evaluate(pred_path, truth_path):
             "share": n / n_truth if n_truth else 0.0, "pairs": n, "truth_pairs": n_truth,
             "sum_m": total,
             "per_joint_mm": {CORE[j]: (1000 * s / c if c else None)
-                             for j, (s, c) in enumerate(per_joint)}}
+                             for j, (s, c) in enumerate(per_joint)},
+            "per_joint_sum_m": [s for s, _ in per_joint], "per_joint_pairs": [c for _, c in per_joint]}
 
 
 def table(path):
     """Summarise run_study.sh's results.jsonl: one row per set-up, per distance, per angle,
     pooled; MPJPE pooled over joint-frames (sum of errors / pairs), share = pairs / truth."""
     rows = [json.loads(line) for line in open(path) if line.strip()]
-    methods = sorted({r["method"] for r in rows}, key=["lift", "fit"].index)
+    order = ["lift", "fit", "fit@lift"]
+    labels = {"lift": "lift", "fit": "lift + fit", "fit@lift": "fit, lifted joints"}
+    methods = sorted({r["method"] for r in rows}, key=order.index)
 
     def pooled(sel):
         out = []
@@ -103,8 +111,7 @@ def table(path):
     recs = sorted({r["recording"] for r in rows})
     print(f"{len(recs)} recordings: {' '.join(recs)}")
     print("MPJPE mm over the 16 core joints (share of truth joint-frames produced)")
-    print(f"{'set-up':16s} | " + " | ".join(f"{m:15s}" for m in
-                                             ["lift" if m == "lift" else "lift + fit" for m in methods]))
+    print(f"{'set-up':16s} | " + " | ".join(f"{labels[m]:15s}" for m in methods))
     groups = sorted({(r["distance"], r["angle"]) for r in rows})
     for d, a in groups:
         print(f"{f'{d:g} m, {a:g} deg':16s} | " +
@@ -117,6 +124,16 @@ def table(path):
     print("per recording (pooled over set-ups):")
     for rec in recs:
         print(f"{rec:16s} | " + pooled([r for r in rows if r["recording"] == rec]))
+    if all("per_joint_pairs" in r for r in rows):
+        print("per core joint (pooled over everything):")
+        for j, name in enumerate(CORE):
+            cells = []
+            for m in methods:
+                rs = [r for r in rows if r["method"] == m]
+                n = sum(r["per_joint_pairs"][j] for r in rs)
+                s = sum(r["per_joint_sum_m"][j] for r in rs)
+                cells.append(f"{1000 * s / n:7.1f} ({n:5d})    " if n else "      -        ")
+            print(f"{name:16s} | " + " | ".join(cells))
 
 
 def main():
@@ -128,8 +145,10 @@ def main():
     ap.add_argument("truth")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--per-joint", action="store_true")
+    ap.add_argument("--only-where", metavar="CSV",
+                    help="count only the (frame, joint) pairs present in this CSV too")
     a = ap.parse_args()
-    r = evaluate(a.pred, a.truth)
+    r = evaluate(a.pred, a.truth, a.only_where)
     if a.json:
         print(json.dumps(r))
         return

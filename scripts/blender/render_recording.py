@@ -343,7 +343,12 @@ class MetaBody:
             verts.append(v.reshape(-1, 3))
             tris.append(tr.reshape(-1, 3) + offset)
             offset += len(verts[-1])
+        # first triangle index of each family, to tell which part a ray hit
+        self.family_start = np.cumsum([0] + [len(t) for t in tris])
         return np.concatenate(verts), np.concatenate(tris)
+
+    def family_of_face(self, face_index):
+        return self.FAMILIES[int(np.searchsorted(self.family_start, face_index, side="right")) - 1]
 
 
 def make_plane_object(name, centre, n, size):
@@ -456,9 +461,27 @@ def kinect_noise(clean, rng):
     return np.round(zn * 1000.0).astype(np.uint16)
 
 
-def keypoints(joints, clean, R, C, rng, surface_offsets):
+# The part groups each joint belongs to (for --occlusion part).
+JOINT_FAMILIES = {}
+for _n in ("waist", "spine", "chest", "neck", "head", "head_tip", "left_collar", "right_collar"):
+    JOINT_FAMILIES[_n] = ("BodyTrunk",)
+for _side, _arm, _leg in (("left", "ArmLeft", "LegLeft"), ("right", "ArmRight", "LegRight")):
+    JOINT_FAMILIES[f"{_side}_upper_arm"] = ("BodyTrunk", _arm)
+    JOINT_FAMILIES[f"{_side}_forearm"] = JOINT_FAMILIES[f"{_side}_hand"] = (_arm,)
+    JOINT_FAMILIES[f"{_side}_upper_leg"] = ("BodyTrunk", _leg)
+    for _n in ("lower_leg", "foot", "leg_toes"):
+        JOINT_FAMILIES[f"{_side}_{_n}"] = (_leg,)
+
+
+def keypoints(joints, clean, R, C, rng, surface_offsets, occlusion="depth", body=None, bvh=None):
     """OpenPose keypoints; surface_offsets[j] collects (joint z - clean depth at its pixel)
-    for visible joints: the surface-to-centre offset the depth shows (a diagnostic)."""
+    for visible joints: the surface-to-centre offset the depth shows (a diagnostic).
+
+    occlusion "depth" (the task protocol): occluded when the clean depth at the joint's pixel
+    is more than OCCLUSION_MARGIN_M in front of the joint. "part" (a sensitivity variant):
+    additionally the surface hit at that pixel must belong to a part group the joint is not
+    in (so a trunk joint seen obliquely through its own trunk, more than 0.15 m of it at
+    60 deg, is not occluded; a hip behind the thigh in a squat still is)."""
     out, n_occ = [], 0
     for j, p in enumerate(joints):
         if not np.all(np.isfinite(p)):
@@ -475,6 +498,11 @@ def keypoints(joints, clean, R, C, rng, surface_offsets):
             out += [0.0, 0.0, 0.0]
             continue
         occluded = np.isfinite(clean[vi, ui]) and clean[vi, ui] < pc[2] - OCCLUSION_MARGIN_M
+        if occluded and occlusion == "part":
+            d = pixel_rays(R, np.array([float(ui)]), np.array([float(vi)]))[0]
+            hit = bvh.ray_cast(Vector(C), Vector(d.tolist()))
+            if hit[2] is not None and body.family_of_face(hit[2]) in JOINT_FAMILIES[JOINT_NAMES[j]]:
+                occluded = False
         if not occluded and np.isfinite(clean[vi, ui]):
             surface_offsets[j].append(pc[2] - clean[vi, ui])
         sigma = FOCAL_PX * KEYPOINT_NOISE_M / pc[2]
@@ -516,6 +544,8 @@ def main(argv):
     ap.add_argument("--angle", default="0")
     ap.add_argument("--frames", type=int, default=0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--occlusion", choices=["depth", "part"], default="depth",
+                    help="depth: the task's rule (default); part: also needs another part in front")
     ap.add_argument("--self-test", action="store_true")
     args = ap.parse_args(argv)
     if args.self_test:
@@ -548,7 +578,8 @@ def main(argv):
                              {"renderer": "blender-metaballs (scripts/blender/render_recording.py)",
                               "motion": os.path.basename(args.motion),
                               "distance_m": f"{d:g}", "angle_deg": f"{a:g}",
-                              "seed": str(args.seed), "blender": bpy.app.version_string})
+                              "seed": str(args.seed), "occlusion": args.occlusion,
+                              "blender": bpy.app.version_string})
         cams.append({"R": R, "C": C, "out": out, "bg": bg, "rng": rng, "occ": 0, "n": 0})
     make_camera_object(cams[0]["R"], cams[0]["C"])
     body = MetaBody()
@@ -569,7 +600,8 @@ def main(argv):
             t_cast += t2 - t1
             png = kinect_noise(clean, cam["rng"])
             write_png16(os.path.join(cam["out"], "depth", f"{t:06d}.png"), png)
-            kp, n_occ = keypoints(pos[t], clean, cam["R"], cam["C"], cam["rng"], surf_dist)
+            kp, n_occ = keypoints(pos[t], clean, cam["R"], cam["C"], cam["rng"], surf_dist,
+                                  args.occlusion, body, bvh)
             cam["occ"] += n_occ
             cam["n"] += len(JOINT_NAMES)
             with open(os.path.join(cam["out"], "keypoints", f"{t:06d}_keypoints.json"), "w") as f:
