@@ -26,6 +26,8 @@ from mathutils.bvhtree import BVHTree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import render_recording as rr  # noqa: E402
 
+OUT_DIR = "/tmp/kinemo_cycles_check"
+
 
 def cycles_depth():
     sc = bpy.context.scene
@@ -40,19 +42,35 @@ def cycles_depth():
     sc.render.resolution_percentage = 100
     sc.render.film_transparent = False
     sc.view_layers[0].use_pass_z = True
+    sc.view_settings.view_transform = "Raw"  # no display transform on the stored values
+    sc.view_settings.look = "None"
+    sc.view_settings.exposure = 0.0
+    sc.view_settings.gamma = 1.0
     sc.use_nodes = True
     tree = sc.node_tree
     for n in list(tree.nodes):
         tree.nodes.remove(n)
     rl = tree.nodes.new("CompositorNodeRLayers")
-    viewer = tree.nodes.new("CompositorNodeViewer")
-    viewer.use_alpha = False
-    tree.links.new(rl.outputs["Depth"], viewer.inputs["Image"])
+    # The Viewer node's image is not filled in background mode: write the Z pass to a
+    # 32-bit float OpenEXR with a File Output node and read it back.
+    out = tree.nodes.new("CompositorNodeOutputFile")
+    out.base_path = OUT_DIR
+    out.format.file_format = "OPEN_EXR"
+    out.format.color_depth = "32"
+    out.format.exr_codec = "NONE"
+    out.file_slots[0].path = "z_"
+    tree.links.new(rl.outputs["Depth"], out.inputs[0])
+    sc.frame_current = 1
     t0 = time.time()
-    bpy.ops.render.render()
+    bpy.ops.render.render(write_still=False)
     secs = time.time() - t0
-    img = bpy.data.images["Viewer Node"]
-    px = np.array(img.pixels[:], dtype=np.float64).reshape(rr.HEIGHT, rr.WIDTH, 4)[:, :, 0]
+    path = os.path.join(OUT_DIR, "z_0001.exr")
+    img = bpy.data.images.load(path, check_existing=False)
+    img.colorspace_settings.name = "Non-Color"
+    w, h = img.size
+    px = np.array(img.pixels[:], dtype=np.float64).reshape(h, w, img.channels)[:, :, 0]
+    bpy.data.images.remove(img)
+    os.remove(path)
     return px[::-1].copy(), secs  # Blender images start at the bottom row
 
 
@@ -63,6 +81,7 @@ def main(argv):
     ap.add_argument("--angle", type=float, default=30.0)
     ap.add_argument("--frame", type=int, default=0)
     a = ap.parse_args(argv)
+    rr.clear_scene()
     pos, _ = rr.read_motion_csv(a.motion)
     hip, front, left, floor_y = rr.scene_setup(pos)
     R, C = rr.camera_pose(hip, front, left, floor_y, a.distance, a.angle)

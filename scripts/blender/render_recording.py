@@ -351,6 +351,13 @@ class MetaBody:
         return self.FAMILIES[int(np.searchsorted(self.family_start, face_index, side="right")) - 1]
 
 
+def clear_scene():
+    """--factory-startup opens with a cube, a light and a camera: remove them (the ray cast
+    never sees them, but Cycles in cycles_check.py would: the cube sits at the origin)."""
+    for ob in list(bpy.data.objects):
+        bpy.data.objects.remove(ob, do_unlink=True)
+
+
 def make_plane_object(name, centre, n, size):
     n = normalise(np.asarray(n, float))
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
@@ -548,6 +555,7 @@ def main(argv):
                     help="depth: the task's rule (default); part: also needs another part in front")
     ap.add_argument("--self-test", action="store_true")
     args = ap.parse_args(argv)
+    clear_scene()
     if args.self_test:
         return self_test()
     if not args.motion or not args.out:
