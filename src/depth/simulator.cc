@@ -229,7 +229,7 @@ bool DepthCameraSimulator::PixelBox(const Eigen::Vector3d& pa, const Eigen::Vect
   return true;
 }
 
-void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
+void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world, std::int16_t part) {
   const Eigen::Vector3d pa = camera_T_world_ * part_world.a;
   const Eigen::Vector3d pb = camera_T_world_ * part_world.b;
   const int width = options_.width;
@@ -247,8 +247,7 @@ void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
     const double d2 = m0 - rr * rr;
     const double k0 = d2 * m5 - m1 * m1 + m1 * rr * ra * 2.0 - m0 * ra * ra;
     for (int v = v0; v <= v1; ++v) {
-      float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
-    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
+      const std::ptrdiff_t row = static_cast<std::ptrdiff_t>(v) * width;
       const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
       for (int u = u0; u <= u1; ++u) {
         const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -277,11 +276,7 @@ void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
           t = best;
         }
         if (t <= 0.0) continue;
-        const double z = t * inverse_norm;
-        if (z > PinholeCamera::kMinDepthM && (row[u] == 0.0f || z < row[u])) {
-          row[u] = static_cast<float>(z);
-          part_row[u] = rasterising_part_;
-        }
+        KeepNearer(row + u, t * inverse_norm, part);
       }
     }
     return;
@@ -290,11 +285,11 @@ void DepthCameraSimulator::RasteriseRoundCone(const BodyPart& part_world) {
   const double r = std::max(ra, rb);
   const Eigen::Vector3d qa = ra == rb || ra > rb ? pa : pb;
   const Eigen::Vector3d qb = ra == rb || rb > ra ? pb : pa;
-  RasteriseCapsule(qa, qb, r, u0, u1, v0, v1);
+  RasteriseCapsule(qa, qb, r, u0, u1, v0, v1, part);
 }
 
 void DepthCameraSimulator::RasteriseCapsule(const Eigen::Vector3d& pa, const Eigen::Vector3d& pb, double r, int u0,
-                                            int u1, int v0, int v1) {
+                                            int u1, int v0, int v1, std::int16_t part) {
   const int width = options_.width;
   // Ray-capsule intersection (I. Quilez, "capsule intersection"), ray origin at the camera,
   // direction d = (x, y, 1) not normalised: t is then the depth z directly.
@@ -307,8 +302,7 @@ void DepthCameraSimulator::RasteriseCapsule(const Eigen::Vector3d& pa, const Eig
   const Eigen::Vector3d ob = -pb;
   const double obob = ob.squaredNorm();
   for (int v = v0; v <= v1; ++v) {
-    float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
-    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
+    const std::ptrdiff_t row = static_cast<std::ptrdiff_t>(v) * width;
     const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
     for (int u = u0; u <= u1; ++u) {
       const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -342,15 +336,12 @@ void DepthCameraSimulator::RasteriseCapsule(const Eigen::Vector3d& pa, const Eig
         const double hq = bq * bq - dd * (oaoa - r2);
         if (hq > 0.0) t = (-bq - std::sqrt(hq)) / dd;
       }
-      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) {
-        row[u] = static_cast<float>(t);
-        part_row[u] = rasterising_part_;
-      }
+      KeepNearer(row + u, t, part);
     }
   }
 }
 
-void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world) {
+void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world, std::int16_t part) {
   const Eigen::Vector3d pa = camera_T_world_ * part_world.a;
   const Eigen::Vector3d pb = camera_T_world_ * part_world.b;
   const int width = options_.width;
@@ -367,8 +358,7 @@ void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world)
   const double ox = -pa.dot(across), oy = -pa.dot(axis), oz = -pa.dot(front);
   const double oo = ox * ox + oz * oz - 1.0;
   for (int v = v0; v <= v1; ++v) {
-    float* row = clean_.data() + static_cast<std::ptrdiff_t>(v) * width;
-    std::int16_t* part_row = part_of_pixel_.data() + static_cast<std::ptrdiff_t>(v) * width;
+    const std::ptrdiff_t row = static_cast<std::ptrdiff_t>(v) * width;
     const Eigen::Vector2f* ray_row = rays_.data() + static_cast<std::ptrdiff_t>(v) * width;
     for (int u = u0; u <= u1; ++u) {
       const Eigen::Vector3d d(ray_row[u].x(), ray_row[u].y(), 1.0);
@@ -389,10 +379,7 @@ void DepthCameraSimulator::RasteriseEllipticCylinder(const BodyPart& part_world)
           if (te > 0.0 && x * x + z * z <= 1.0 && (t < 0.0 || te < t)) t = te;
         }
       }
-      if (t > PinholeCamera::kMinDepthM && (row[u] == 0.0f || t < row[u])) {
-        row[u] = static_cast<float>(t);
-        part_row[u] = rasterising_part_;
-      }
+      KeepNearer(row + u, t, part);
     }
   }
 }
@@ -414,9 +401,8 @@ bool DepthCameraSimulator::OwnSurfaceVisible(const std::vector<BodyPart>& parts,
       const std::int16_t part = part_of_pixel_[i];
       if (z == 0.0f || part == kBackgroundPart) continue;
       const Eigen::Vector3d surface(rays_[i].x() * z, rays_[i].y() * z, z);
-      if ((surface - joint_camera).squaredNorm() > reach2) continue;
-      const BodyPart& seen = parts[part];
-      if ((seen.attached_core_joints & joint_core_bits_[joint]) != 0 || seen.Inside(joint_world) > 0.0) return true;
+      if ((surface - joint_camera).squaredNorm() <= reach2 && BelongsToJoint(parts[part], joint, joint_world))
+        return true;
     }
   return false;
 }
@@ -432,12 +418,11 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
   std::fill(part_of_pixel_.begin(), part_of_pixel_.end(), kBackgroundPart);
   KINEMO_CHECK(parts.size() < static_cast<std::size_t>(std::numeric_limits<std::int16_t>::max()));
   for (std::size_t p = 0; p < parts.size(); ++p) {
-    const BodyPart& part = parts[p];
-    rasterising_part_ = static_cast<std::int16_t>(p);
-    if (part.kind == BodyPart::Kind::kRoundCone)
-      RasteriseRoundCone(part);
+    const auto label = static_cast<std::int16_t>(p);
+    if (parts[p].kind == BodyPart::Kind::kRoundCone)
+      RasteriseRoundCone(parts[p], label);
     else
-      RasteriseEllipticCylinder(part);
+      RasteriseEllipticCylinder(parts[p], label);
   }
   for (int i = 0; i < n; ++i)
     if (clean_[i] < options_.min_range_m || clean_[i] > options_.max_range_m) {
@@ -559,8 +544,7 @@ void DepthCameraSimulator::RenderFrame(int frame, DepthImage* depth, Keypoints2D
       const float surface = clean_[v * width + u];
       if (surface > 0.0f && surface < p_depth.z() - reach_m) {
         const std::int16_t part = part_of_pixel_[v * width + u];
-        occluded = part == kBackgroundPart ||
-                   ((parts[part].attached_core_joints & joint_core_bits_[j]) == 0 && parts[part].Inside(world) <= 0.0);
+        occluded = part == kBackgroundPart || !BelongsToJoint(parts[part], j, world);
       }
       if (!occluded) occluded = !OwnSurfaceVisible(parts, j, world, p_depth, *dp, reach_m);
     }

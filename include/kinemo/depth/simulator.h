@@ -191,14 +191,30 @@ class DepthCameraSimulator {
   const std::vector<std::int16_t>& part_of_pixel() const { return part_of_pixel_; }
 
  private:
-  void RasteriseRoundCone(const BodyPart& part_world);
-  void RasteriseEllipticCylinder(const BodyPart& part_world);
+  // Each rasteriser draws `part_world` into clean_ where it is nearer than what is there and
+  // labels those pixels `part` (its index in BodyParts order) in part_of_pixel_.
+  void RasteriseRoundCone(const BodyPart& part_world, std::int16_t part);
+  void RasteriseEllipticCylinder(const BodyPart& part_world, std::int16_t part);
   // Whether some pixel of the last rendering within reach_m of the joint (camera frame,
   // projected at `pixel`) lies on a part attached to the joint or containing it.
   bool OwnSurfaceVisible(const std::vector<BodyPart>& parts, int joint, const Eigen::Vector3d& joint_world,
                          const Eigen::Vector3d& joint_camera, const Eigen::Vector2d& pixel, double reach_m) const;
   // Capsule p-q of radius r (camera frame) over the pixel box.
-  void RasteriseCapsule(const Eigen::Vector3d& pa, const Eigen::Vector3d& pb, double r, int u0, int u1, int v0, int v1);
+  void RasteriseCapsule(const Eigen::Vector3d& pa, const Eigen::Vector3d& pb, double r, int u0, int u1, int v0, int v1,
+                        std::int16_t part);
+  // The z-buffer test of every rasteriser: pixel i takes depth z and label `part` when z is
+  // a valid depth nearer than what the pixel holds.
+  void KeepNearer(std::ptrdiff_t i, double z, std::int16_t part) {
+    if (z > PinholeCamera::kMinDepthM && (clean_[i] == 0.0f || z < clean_[i])) {
+      clean_[i] = static_cast<float>(z);
+      part_of_pixel_[i] = part;
+    }
+  }
+  // Whether `part` is the joint's own tissue: it hangs on the joint (or on the joint's core
+  // ancestor) or contains the joint.
+  bool BelongsToJoint(const BodyPart& part, int joint, const Eigen::Vector3d& joint_world) const {
+    return (part.attached_core_joints & joint_core_bits_[joint]) != 0 || part.Inside(joint_world) > 0.0;
+  }
   // Pixel box [u0, u1] x [v0, v1] of a part bounded by radius r around p-q (camera frame);
   // false when it lies behind the camera.
   bool PixelBox(const Eigen::Vector3d& p, const Eigen::Vector3d& q, double r, int* u0, int* u1, int* v0, int* v1) const;
@@ -213,7 +229,6 @@ class DepthCameraSimulator {
   std::vector<float> background_;      // wall and floor depth per pixel
   std::vector<float> clean_;
   std::vector<std::int16_t> part_of_pixel_;
-  std::int16_t rasterising_part_ = kBackgroundPart;  // written with each clean_ update
   // Per joint of the motion's layout: the core joints it belongs to (itself when it is one,
   // else its nearest core ancestor), as BodyPart::attached_core_joints bits.
   std::vector<std::uint32_t> joint_core_bits_;
